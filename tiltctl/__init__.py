@@ -1,0 +1,1 @@
+"""tiltctl: the design world (float64) of the tilt-rotor NN-SMC toolchain."""
