@@ -1,0 +1,96 @@
+# firmware_c/Makefile — the one build entry for the HIL firmware.
+#
+#   make -C firmware_c host GEN_DIR=/abs/path/to/controller   -> $(BUILD_DIR)/host/tiltfw-host
+#   make -C firmware_c m4f  GEN_DIR=/abs/path/to/controller   -> $(BUILD_DIR)/m4f/tiltfw.elf
+#
+# GEN_DIR   folder with the controller: tilt_ctl.h (struct tilt_ctl_s) and the .c files to compile
+# BUILD_DIR output folder (default ../build/fw); the MAVLink C headers are generated into
+#           $(BUILD_DIR)/mavlink at build time, never committed
+# MAVGEN    the Python that runs pymavlink's mavgen (default ../.venv/bin/python)
+#
+# mavgen resolves <include> relative to the dialect's folder, so the rule copies tiltctl.xml next to
+# copies of pymavlink's common.xml, standard.xml and minimal.xml in $(BUILD_DIR)/mavlink/xml.
+
+HERE      := $(abspath $(dir $(lastword $(MAKEFILE_LIST))))
+BUILD_DIR ?= $(HERE)/../build/fw
+MAVGEN    ?= $(HERE)/../.venv/bin/python
+GEN_DIR   ?=
+
+override BUILD_DIR := $(abspath $(BUILD_DIR))
+ifneq ($(GEN_DIR),)
+override GEN_DIR := $(abspath $(GEN_DIR))
+endif
+
+MAVDIR    := $(BUILD_DIR)/mavlink
+MAVHDR    := $(MAVDIR)/tiltctl/mavlink.h
+XML       := $(HERE)/proto/tiltctl.xml
+
+GEN_SRCS  := $(wildcard $(GEN_DIR)/*.c)
+MATH_SRCS := $(wildcard $(HERE)/tilt_math.c)
+FW_SRCS   := $(HERE)/tilt_fw.c $(MATH_SRCS) $(GEN_SRCS)
+INCLUDES  := -I$(HERE) -I$(GEN_DIR) -I$(MAVDIR) $(if $(MATH_SRCS),,)
+
+WARN      := -std=c99 -Wall -Wextra -Werror
+# -fno-math-errno must come after any -fno-fast-math (which turns math-errno back on)
+DETERMIN  := -ffp-contract=off -fno-math-errno
+
+# ---- host ------------------------------------------------------------------------------------
+HOST_CC     ?= gcc
+HOST_DIR    := $(BUILD_DIR)/host
+HOST_CFLAGS := -O2 $(WARN) -fno-fast-math $(DETERMIN) $(INCLUDES) -MMD -MP
+HOST_SRCS   := $(FW_SRCS) $(HERE)/boards/host/board_host.c
+HOST_OBJS   := $(patsubst %.c,$(HOST_DIR)/obj/%.o,$(notdir $(HOST_SRCS)))
+HOST_BIN    := $(HOST_DIR)/tiltfw-host
+
+# ---- Cortex-M4F on QEMU mps2-an386 ---------------------------------------------------------------
+ARM_CC     ?= arm-none-eabi-gcc
+M4F_DIR    := $(BUILD_DIR)/m4f
+M4F_BOARD  := $(HERE)/boards/mps2-an386
+M4F_CPU    := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16
+M4F_CFLAGS := $(M4F_CPU) -O2 -ffunction-sections -fdata-sections $(DETERMIN) $(WARN) \
+              -fstack-usage -fcallgraph-info=su $(INCLUDES) -I$(M4F_BOARD) -MMD -MP
+M4F_LDFLAGS := $(M4F_CPU) -nostartfiles -specs=nano.specs -specs=nosys.specs -Wl,--gc-sections \
+               -T$(M4F_BOARD)/mps2_an386.ld -Wl,-Map=$(M4F_DIR)/tiltfw.map -Wl,--print-memory-usage
+M4F_SRCS   := $(FW_SRCS) $(M4F_BOARD)/startup.c $(M4F_BOARD)/board_mps2.c
+M4F_OBJS   := $(patsubst %.c,$(M4F_DIR)/obj/%.o,$(notdir $(M4F_SRCS)))
+M4F_ELF    := $(M4F_DIR)/tiltfw.elf
+
+vpath %.c $(HERE) $(GEN_DIR) $(HERE)/boards/host $(M4F_BOARD)
+
+.PHONY: all host m4f mavlink clean check-gen
+all: host m4f
+host: $(HOST_BIN)
+m4f: $(M4F_ELF)
+mavlink: $(MAVHDR)
+
+check-gen:
+	@test -n "$(GEN_DIR)" || { echo "error: set GEN_DIR to the controller folder (tilt_ctl.h + .c)"; exit 1; }
+	@test -f "$(GEN_DIR)/tilt_ctl.h" || { echo "error: $(GEN_DIR)/tilt_ctl.h not found"; exit 1; }
+
+$(MAVHDR): $(XML)
+	@mkdir -p $(MAVDIR)/xml
+	@defs=$$($(MAVGEN) -c 'import os, pymavlink; print(os.path.join(os.path.dirname(pymavlink.__file__), "dialects", "v20"))') && \
+	  cp $$defs/common.xml $$defs/standard.xml $$defs/minimal.xml $(MAVDIR)/xml/
+	cp $(XML) $(MAVDIR)/xml/tiltctl.xml
+	$(MAVGEN) -m pymavlink.tools.mavgen --lang=C --wire-protocol=2.0 --output=$(MAVDIR) $(MAVDIR)/xml/tiltctl.xml > $(MAVDIR)/mavgen.log 2>&1 || { cat $(MAVDIR)/mavgen.log; exit 1; }
+	@! grep -q ERROR $(MAVDIR)/mavgen.log || { cat $(MAVDIR)/mavgen.log; exit 1; }
+	@touch $@
+
+$(HOST_DIR)/obj/%.o: %.c $(MAVHDR) | check-gen
+	@mkdir -p $(dir $@)
+	$(HOST_CC) $(HOST_CFLAGS) -c $< -o $@
+
+$(HOST_BIN): $(HOST_OBJS)
+	$(HOST_CC) $(HOST_OBJS) -o $@ -lm
+
+$(M4F_DIR)/obj/%.o: %.c $(MAVHDR) | check-gen
+	@mkdir -p $(dir $@)
+	$(ARM_CC) $(M4F_CFLAGS) -c $< -o $@
+
+$(M4F_ELF): $(M4F_OBJS) $(M4F_BOARD)/mps2_an386.ld
+	$(ARM_CC) $(M4F_OBJS) $(M4F_LDFLAGS) -o $@ -lm > $(M4F_DIR)/link.log || { cat $(M4F_DIR)/link.log; exit 1; }
+
+clean:
+	rm -rf $(HOST_DIR) $(M4F_DIR) $(MAVDIR)
+
+-include $(HOST_OBJS:.o=.d) $(M4F_OBJS:.o=.d)

@@ -1,0 +1,278 @@
+/*
+ * tilt_fw.c — the HIL control loop. API and protocol are documented in tilt_fw.h; this file gives
+ * the rationale only.
+ *
+ * The parser is mavlink_frame_char_buffer() on buffers inside tilt_fw_t (not mavlink_parse_char's
+ * static per-channel state), so the loop is re-entrant and the loopback test can run two instances.
+ * Sending uses mavlink's pack functions (sequence numbers from its channel 0 status) and one
+ * tilt_uart_write per frame.
+ */
+#include "tilt_fw.h"
+
+#include <string.h>
+
+#include "tilt_board.h"
+#include "tilt_ctl.h"
+
+/* Declarations internal to this file */
+static void send_msg(const mavlink_message_t *msg);
+static void send_heartbeat(void);
+static void send_step_out(const tilt_fw_t *fw, uint32_t step, const tilt_ctl_out_t *out,
+                          uint32_t cost, int32_t status);
+static void handle_frame(tilt_fw_t *fw, const mavlink_message_t *msg, uint32_t now_ms);
+static void handle_traj(tilt_fw_t *fw, const mavlink_message_t *msg, uint32_t now_ms);
+static void handle_step(tilt_fw_t *fw, const mavlink_message_t *msg, uint32_t now_ms);
+static void handle_command(tilt_fw_t *fw, const mavlink_message_t *msg, uint32_t now_ms);
+static void enter_failsafe(tilt_fw_t *fw, uint32_t now_ms);
+
+static void send_msg(const mavlink_message_t *const msg)
+{
+    uint8_t buf[MAVLINK_MAX_PACKET_LEN];
+    const uint16_t len = mavlink_msg_to_send_buffer(buf, msg);
+    tilt_uart_write(buf, len);
+}
+
+static void send_heartbeat(void)
+{
+    mavlink_message_t msg;
+    (void)mavlink_msg_heartbeat_pack(TILT_FW_SYSID, TILT_FW_COMPID, &msg, MAV_TYPE_GENERIC,
+                                     MAV_AUTOPILOT_INVALID, 0u, 0u, MAV_STATE_ACTIVE);
+    send_msg(&msg);
+}
+
+void tilt_fw_send_status(tilt_fw_t *const fw, const uint32_t now_ms)
+{
+    mavlink_message_t msg;
+    const tilt_link_stats_t *const s = &fw->stats;
+    (void)mavlink_msg_tilt_status_pack(TILT_FW_SYSID, TILT_FW_COMPID, &msg, s->frames_ok, s->bad_crc,
+                                       s->unknown_id, s->out_of_order, s->repeats, s->failsafe_count,
+                                       fw->last_step, s->parse_errors, now_ms);
+    send_msg(&msg);
+}
+
+static void send_step_out(const tilt_fw_t *const fw, const uint32_t step,
+                          const tilt_ctl_out_t *const out, const uint32_t cost, const int32_t status)
+{
+    mavlink_message_t msg;
+    (void)fw;
+    (void)mavlink_msg_tilt_step_out_pack(TILT_FW_SYSID, TILT_FW_COMPID, &msg, step, out->w, out->beta,
+                                         cost, (int8_t)status);
+    send_msg(&msg);
+}
+
+void tilt_fw_init(tilt_fw_t *const fw, tilt_ctl_t *const ctl, const uint32_t now_ms)
+{
+    memset(fw, 0, sizeof(*fw));
+    fw->ctl = ctl;
+    fw->timeout_ms = TILT_FW_TIMEOUT_MS_DEFAULT;
+    fw->last_hb_ms = now_ms;
+    fw->last_input_ms = now_ms;
+    tilt_ctl_safe_output(&fw->last_out);
+    fw->last_status = TILT_FW_FAILSAFE;
+    send_heartbeat();
+    tilt_fw_send_status(fw, now_ms);
+}
+
+static void handle_traj(tilt_fw_t *const fw, const mavlink_message_t *const msg, const uint32_t now_ms)
+{
+    mavlink_tilt_traj_t t;
+    tilt_traj_t traj;
+    mavlink_message_t ack;
+    mavlink_msg_tilt_traj_decode(msg, &t);
+    memcpy(traj.amplitude, t.amplitude, sizeof(traj.amplitude));
+    memcpy(traj.frequency, t.frequency, sizeof(traj.frequency));
+    memcpy(traj.phase, t.phase, sizeof(traj.phase));
+    memcpy(traj.offset, t.offset, sizeof(traj.offset));
+    const tilt_status_t st = tilt_ctl_init(fw->ctl, &traj, t.dt);
+    fw->traj_ok = (st == TILT_OK);
+    fw->has_last = false;
+    fw->failsafe = false;
+    fw->last_step = 0u;
+    fw->timeout_ms = (t.timeout_ms != 0u) ? (uint32_t)t.timeout_ms : TILT_FW_TIMEOUT_MS_DEFAULT;
+    fw->last_input_ms = now_ms;
+    tilt_ctl_safe_output(&fw->last_out);
+    (void)mavlink_msg_tilt_traj_ack_pack(TILT_FW_SYSID, TILT_FW_COMPID, &ack, (uint32_t)sizeof(tilt_ctl_t),
+                                         (uint32_t)msg->checksum, (int8_t)st, tilt_board_cost_unit(),
+                                         (uint8_t)TILT_RUNTIME_ABI, (uint8_t)TILT_FW_PROTO_VERSION);
+    send_msg(&ack);
+}
+
+static void handle_step(tilt_fw_t *const fw, const mavlink_message_t *const msg, const uint32_t now_ms)
+{
+    tilt_ctl_in_t in;
+    const uint32_t step = mavlink_msg_tilt_step_in_get_step(msg);
+    if (!fw->traj_ok) {
+        fw->stats.out_of_order++;
+        return;
+    }
+    if (fw->has_last && step == fw->last_step) {
+        /* The host missed our reply: answer again, the controller is not run twice. */
+        fw->stats.repeats++;
+        fw->last_input_ms = now_ms;
+        send_step_out(fw, step, &fw->last_out, fw->last_cost, fw->last_status);
+        return;
+    }
+    const uint32_t expected = fw->has_last ? fw->last_step + 1u : 0u;
+    if (step != expected) {
+        fw->stats.out_of_order++;
+        return;
+    }
+    in.step = step;
+    (void)mavlink_msg_tilt_step_in_get_x(msg, in.x);
+    (void)mavlink_msg_tilt_step_in_get_x_dot(msg, in.x_dot);
+
+    const uint32_t c0 = tilt_board_cycles();
+    const tilt_status_t st = tilt_ctl_step(fw->ctl, &in, &fw->last_out);
+    const uint32_t cost = tilt_board_cost(c0);
+
+    fw->stats.steps++;
+    fw->last_status = st;
+    fw->last_cost = cost;
+    fw->last_step = step;
+    fw->has_last = true;
+    fw->failsafe = false;
+    fw->last_input_ms = now_ms;
+    tilt_board_actuate(&fw->last_out, st);
+    send_step_out(fw, step, &fw->last_out, cost, st);
+}
+
+static void handle_command(tilt_fw_t *const fw, const mavlink_message_t *const msg, const uint32_t now_ms)
+{
+    mavlink_command_long_t c;
+    mavlink_msg_command_long_decode(msg, &c);
+    if (c.command == MAV_CMD_REQUEST_MESSAGE) {
+        const int32_t id = (int32_t)c.param1;
+        if (id == MAVLINK_MSG_ID_TILT_STATUS) {
+            tilt_fw_send_status(fw, now_ms);
+            return;
+        }
+        if (id == MAVLINK_MSG_ID_HEARTBEAT) {
+            send_heartbeat();
+            return;
+        }
+    } else if (c.command == MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN && (int32_t)c.param1 == 2) {
+        tilt_fw_send_status(fw, now_ms);
+        fw->exit_requested = true;
+        fw->exit_code = 0;
+        return;
+    }
+    fw->stats.unknown_id++;
+}
+
+static void handle_frame(tilt_fw_t *const fw, const mavlink_message_t *const msg, const uint32_t now_ms)
+{
+    switch (msg->msgid) {
+    case MAVLINK_MSG_ID_TILT_STEP_IN:
+        handle_step(fw, msg, now_ms);
+        break;
+    case MAVLINK_MSG_ID_TILT_TRAJ:
+        handle_traj(fw, msg, now_ms);
+        break;
+    case MAVLINK_MSG_ID_COMMAND_LONG:
+        handle_command(fw, msg, now_ms);
+        break;
+    case MAVLINK_MSG_ID_HEARTBEAT:
+        break;
+    default:
+        fw->stats.unknown_id++;
+        break;
+    }
+}
+
+void tilt_fw_rx_byte(tilt_fw_t *const fw, const uint8_t c, const uint32_t now_ms)
+{
+    const uint8_t r = mavlink_frame_char_buffer(&fw->rx_buf, &fw->rx_status, c, &fw->rx_msg,
+                                                &fw->rx_out_status);
+    /* frame_char_buffer reports the bytes it dropped since the last call, then clears the count. */
+    fw->stats.parse_errors += fw->rx_out_status.packet_rx_drop_count;
+    fw->rx_out_status.packet_rx_drop_count = 0u;
+    if (r == MAVLINK_FRAMING_OK) {
+        if ((fw->rx_msg.incompat_flags & MAVLINK_IFLAG_SIGNED) != 0u) {
+            /* No signing keys on this link: a signed frame is not ours. */
+            fw->stats.unknown_id++;
+            return;
+        }
+        fw->stats.frames_ok++;
+        handle_frame(fw, &fw->rx_msg, now_ms);
+    } else if (r == MAVLINK_FRAMING_BAD_CRC || r == MAVLINK_FRAMING_BAD_SIGNATURE) {
+        if (mavlink_get_msg_entry(fw->rx_msg.msgid) == NULL) {
+            fw->stats.unknown_id++;
+        } else {
+            fw->stats.bad_crc++;
+        }
+    } else {
+        /* incomplete: nothing to do */
+    }
+}
+
+static void enter_failsafe(tilt_fw_t *const fw, const uint32_t now_ms)
+{
+    tilt_ctl_out_t safe;
+    fw->failsafe = true;
+    fw->stats.failsafe_count++;
+    fw->last_fs_ms = now_ms;
+    tilt_ctl_safe_output(&safe);
+    tilt_board_actuate(&safe, TILT_FW_FAILSAFE);
+    send_step_out(fw, fw->last_step, &safe, 0u, TILT_FW_FAILSAFE);
+    tilt_fw_send_status(fw, now_ms);
+}
+
+void tilt_fw_poll(tilt_fw_t *const fw, const uint32_t now_ms)
+{
+    const bool flying = fw->traj_ok && fw->has_last;
+    if (flying && !fw->failsafe && (uint32_t)(now_ms - fw->last_input_ms) >= fw->timeout_ms) {
+        enter_failsafe(fw, now_ms);
+    } else if (fw->failsafe) {
+        tilt_ctl_out_t safe;
+        tilt_ctl_safe_output(&safe);
+        tilt_board_actuate(&safe, TILT_FW_FAILSAFE);
+        if ((uint32_t)(now_ms - fw->last_fs_ms) >= fw->timeout_ms) {
+            fw->last_fs_ms = now_ms;
+            send_step_out(fw, fw->last_step, &safe, 0u, TILT_FW_FAILSAFE);
+        }
+    } else {
+        /* normal flight or idle: the last command stands */
+    }
+    if ((uint32_t)(now_ms - fw->last_hb_ms) >= TILT_FW_HEARTBEAT_MS) {
+        fw->last_hb_ms = now_ms;
+        send_heartbeat();
+        tilt_fw_send_status(fw, now_ms);
+    }
+}
+
+uint32_t tilt_fw_wait_ms(const tilt_fw_t *const fw, const uint32_t now_ms)
+{
+    uint32_t wait = TILT_FW_HEARTBEAT_MS - (uint32_t)(now_ms - fw->last_hb_ms);
+    if (wait > TILT_FW_HEARTBEAT_MS) {
+        wait = 0u;
+    }
+    if (fw->traj_ok && fw->has_last) {
+        const uint32_t ref = fw->failsafe ? fw->last_fs_ms : fw->last_input_ms;
+        const uint32_t elapsed = (uint32_t)(now_ms - ref);
+        const uint32_t left = (elapsed >= fw->timeout_ms) ? 0u : fw->timeout_ms - elapsed;
+        if (left < wait) {
+            wait = left;
+        }
+    }
+    return wait;
+}
+
+int tilt_fw_run(tilt_fw_t *const fw, tilt_ctl_t *const ctl)
+{
+    uint8_t buf[64];
+    tilt_fw_init(fw, ctl, tilt_board_millis());
+    for (;;) {
+        const int32_t n = tilt_board_read(buf, sizeof(buf), tilt_fw_wait_ms(fw, tilt_board_millis()));
+        if (n == TILT_BOARD_EOF) {
+            return 0;
+        }
+        const uint32_t now = tilt_board_millis();
+        for (int32_t i = 0; i < n; i++) {
+            tilt_fw_rx_byte(fw, buf[i], now);
+            if (fw->exit_requested) {
+                return fw->exit_code;
+            }
+        }
+        tilt_fw_poll(fw, tilt_board_millis());
+    }
+}

@@ -1,0 +1,109 @@
+/*
+ * tilt_fw.h — the board-agnostic HIL control loop: MAVLink in, tilt_ctl_step, MAVLink out.
+ *
+ * Protocol (dialect firmware_c/proto/tiltctl.xml, MAVLink v2, sysid 1 compid 1):
+ *   - start-up: HEARTBEAT (MAV_TYPE_GENERIC, MAV_AUTOPILOT_INVALID) and TILT_STATUS; both again
+ *     every TILT_FW_HEARTBEAT_MS of the board clock.
+ *   - TILT_TRAJ -> tilt_ctl_init(ctl, traj, dt) -> TILT_TRAJ_ACK {status, ctl_size, traj_crc,
+ *     cost_unit, abi}. Resets the step sequence: the next step accepted is 0.
+ *   - TILT_STEP_IN(k, x, x_dot):
+ *       k == last + 1 (or k == 0 after TILT_TRAJ): run tilt_ctl_step, measure its cost with the
+ *           board counter (tilt_board_cost), reply TILT_STEP_OUT(k, w, beta, cost, status);
+ *       k == last: a repeat (the host missed our reply): answer again from the cached output
+ *           without running the controller (counted in stats.repeats);
+ *       anything else, or any step before a successful TILT_TRAJ: counted in stats.out_of_order,
+ *           dropped, no reply.
+ *     A valid step or repeat is "valid input": it feeds the failsafe watchdog.
+ *   - COMMAND_LONG MAV_CMD_REQUEST_MESSAGE(param1 = TILT_STATUS id, or 0 = HEARTBEAT): that message.
+ *   - COMMAND_LONG MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN(param1 = 2): send TILT_STATUS, then the loop
+ *     returns 0 (the board exits: process exit code / QEMU semihosting exit code).
+ *   - HEARTBEAT from the host: accepted, ignored. Any other message with a good CRC: stats.unknown_id.
+ *   - Bad CRC: stats.bad_crc if the id is in the dialect, else stats.unknown_id (an unknown id cannot
+ *     have its CRC checked: mavlink has no CRC_EXTRA for it). Bytes dropped by the parser (bad length
+ *     or incompatibility flags): stats.parse_errors. Nothing on the input path can stop the loop.
+ *
+ * Failsafe: once flying (a trajectory accepted and at least one step run), if no valid input arrives
+ * within timeout_ms of the board clock (TILT_TRAJ.timeout_ms, 0 = TILT_FW_TIMEOUT_MS_DEFAULT = 50):
+ *   - stats.failsafe_count += 1, the loop enters failsafe;
+ *   - the command becomes tilt_ctl_safe_output(): tilt_board_actuate(safe, TILT_FW_FAILSAFE) at every
+ *     pass of the loop (continuously) while in failsafe;
+ *   - reported on entry with TILT_STEP_OUT {step = last valid step, safe w and beta, cost 0, status =
+ *     TILT_FW_FAILSAFE (-10)} and a TILT_STATUS, and the same TILT_STEP_OUT again every timeout_ms
+ *     while in failsafe. Hosts must not take a status -10 frame as the answer to a step.
+ *   - The controller is not stepped nor reset in failsafe; the next valid step (last + 1) leaves
+ *     failsafe and is computed normally, so a stall does not change the bits of later steps.
+ *
+ * Memory: everything lives in tilt_fw_t and the caller's tilt_ctl_t; no heap, no recursion.
+ */
+#ifndef TILT_FW_H_INCLUDED
+#define TILT_FW_H_INCLUDED
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "tilt_ctl_api.h"
+#include "tilt_mavlink.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define TILT_FW_PROTO_VERSION 1
+#define TILT_FW_SYSID 1
+#define TILT_FW_COMPID 1
+#define TILT_FW_TIMEOUT_MS_DEFAULT 50u
+#define TILT_FW_HEARTBEAT_MS 1000u
+#define TILT_FW_FAILSAFE (-10)
+
+/* Link statistics; counters only ever increase (libcanard-style error counters). */
+typedef struct {
+    uint32_t frames_ok;      /* frames with a good CRC */
+    uint32_t bad_crc;        /* bad CRC, id in the dialect */
+    uint32_t unknown_id;     /* id not in the dialect, or a good frame the firmware does not handle */
+    uint32_t out_of_order;   /* TILT_STEP_IN neither last+1 nor last, or before a trajectory */
+    uint32_t repeats;        /* TILT_STEP_IN repeating the last step, answered from cache */
+    uint32_t failsafe_count; /* failsafe entries */
+    uint32_t parse_errors;   /* bytes dropped by the parser */
+    uint32_t steps;          /* tilt_ctl_step calls */
+} tilt_link_stats_t;
+
+typedef struct {
+    tilt_ctl_t *ctl;
+    mavlink_message_t rx_buf;   /* parser working frame */
+    mavlink_status_t rx_status; /* parser state */
+    mavlink_message_t rx_msg;   /* last complete frame */
+    mavlink_status_t rx_out_status;
+    tilt_link_stats_t stats;
+    bool traj_ok;        /* a TILT_TRAJ was accepted by tilt_ctl_init */
+    bool has_last;       /* a step has run since the trajectory */
+    bool failsafe;
+    bool exit_requested;
+    uint32_t last_step;
+    tilt_ctl_out_t last_out;
+    int32_t last_status;
+    uint32_t last_cost;
+    uint32_t timeout_ms;
+    uint32_t last_input_ms;  /* board time of the last valid input */
+    uint32_t last_fs_ms;     /* board time of the last failsafe report */
+    uint32_t last_hb_ms;     /* board time of the last heartbeat */
+    int exit_code;
+} tilt_fw_t;
+
+/* Reset *fw, attach the controller storage, announce (HEARTBEAT + TILT_STATUS). */
+void tilt_fw_init(tilt_fw_t *fw, tilt_ctl_t *ctl, uint32_t now_ms);
+/* Feed one received byte. May send replies through tilt_uart_write. */
+void tilt_fw_rx_byte(tilt_fw_t *fw, uint8_t c, uint32_t now_ms);
+/* Time-driven work: failsafe entry and its reports, heartbeats. Call often (after every read). */
+void tilt_fw_poll(tilt_fw_t *fw, uint32_t now_ms);
+/* Milliseconds until tilt_fw_poll has work (0..TILT_FW_HEARTBEAT_MS): the read timeout to use. */
+uint32_t tilt_fw_wait_ms(const tilt_fw_t *fw, uint32_t now_ms);
+/* The whole loop on the board hooks: init, then read/rx/poll until a shutdown command (returns its
+ * code) or the end of input (returns 0). */
+int tilt_fw_run(tilt_fw_t *fw, tilt_ctl_t *ctl);
+/* Send a TILT_STATUS now. */
+void tilt_fw_send_status(tilt_fw_t *fw, uint32_t now_ms);
+
+#ifdef __cplusplus
+}
+#endif
+#endif /* TILT_FW_H_INCLUDED */

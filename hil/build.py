@@ -1,0 +1,48 @@
+"""Build the HIL firmware through firmware_c/Makefile (the one build entry) and return its path.
+
+    build_firmware("host", gen_dir)  -> build/fw/<key>/host/tiltfw-host
+    build_firmware("m4f", gen_dir)   -> build/fw/<key>/m4f/tiltfw.elf
+
+<key> hashes the controller folder's path, so each GEN_DIR gets its own build tree; make rebuilds
+what changed. Missing tools raise ToolchainError (never a silent skip).
+"""
+from __future__ import annotations
+
+import hashlib
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+FIRMWARE = REPO / "firmware_c"
+BUILD = REPO / "build" / "fw"
+TOOLS = {"host": ["make", "gcc"], "m4f": ["make", "arm-none-eabi-gcc", "arm-none-eabi-size"]}
+OUTPUT = {"host": Path("host") / "tiltfw-host", "m4f": Path("m4f") / "tiltfw.elf"}
+
+
+class BuildError(RuntimeError):
+    pass
+
+
+def build_dir_for(gen_dir: Path) -> Path:
+    key = hashlib.sha256(str(Path(gen_dir).resolve()).encode()).hexdigest()[:12]
+    return BUILD / key
+
+
+def build_firmware(target: str, gen_dir: Path, build_dir: Path | None = None) -> Path:
+    if target not in OUTPUT:
+        raise ValueError(f"target must be one of {sorted(OUTPUT)}, got {target!r}")
+    for tool in TOOLS[target]:
+        if shutil.which(tool) is None:
+            raise BuildError(f"{tool} not found on PATH: needed to build the {target} firmware")
+    bdir = Path(build_dir) if build_dir else build_dir_for(gen_dir)
+    cmd = ["make", "-C", str(FIRMWARE), target, f"GEN_DIR={Path(gen_dir).resolve()}",
+           f"BUILD_DIR={bdir}", f"MAVGEN={sys.executable}"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise BuildError(f"{' '.join(cmd)} failed:\n{proc.stdout}\n{proc.stderr}")
+    out = bdir / OUTPUT[target]
+    if not out.is_file():
+        raise BuildError(f"{out} was not produced")
+    return out

@@ -1,0 +1,237 @@
+"""The lockstep loop: the plant (Python) waits for step k's command before it integrates step k.
+
+    with PtyTransport([fw]) as t:
+        res = run_lockstep(t, traj, dt, 2000, plant_step, x0, x_dot0, tlog_path="run.tlog")
+
+Protocol (see firmware_c/tilt_fw.h): wait for the target's HEARTBEAT, upload TILT_TRAJ and wait for
+TILT_TRAJ_ACK, then for k = 0..n-1 send TILT_STEP_IN(k, x, x_dot) and wait for TILT_STEP_OUT(k).
+On a timeout the same TILT_STEP_IN is sent again (bounded retries): the target answers a repeat from
+its cache without re-running the controller, so a retry never changes the results. Frames that are
+not the answer (another step, or a failsafe report with status -10) are counted as stale and dropped.
+"""
+from __future__ import annotations
+
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from . import protocol
+from .tlog import TlogWriter
+
+FAILSAFE = -10
+
+
+class LockstepError(RuntimeError):
+    """The target did not answer within the retries, or answered something impossible."""
+
+
+@dataclass
+class StepOut:
+    step: int
+    w: np.ndarray        # (4,) float32, exact wire bits
+    beta: np.ndarray     # (4,) float32
+    status: int
+    cost: int
+    s: np.ndarray | None = None  # (6,) float32, SIL only (not on the wire)
+
+
+PlantStep = Callable[[int, StepOut], tuple]
+
+
+@dataclass
+class LockstepResult:
+    target: str
+    steps: int
+    w: np.ndarray
+    beta: np.ndarray
+    status: np.ndarray
+    cost: np.ndarray
+    x_in: np.ndarray
+    x_dot_in: np.ndarray
+    wall_s: float
+    retries: int = 0
+    stale: int = 0
+    bad_frames: int = 0
+    cost_unit: int | None = None
+    ack: dict | None = None
+    link_status: dict | None = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def steps_per_s(self) -> float:
+        return self.steps / self.wall_s if self.wall_s > 0 else float("inf")
+
+    def summary(self) -> dict:
+        c = self.cost.astype(np.float64)
+        return {"target": self.target, "steps": self.steps, "wall_s": self.wall_s,
+                "steps_per_s": self.steps_per_s, "retries": self.retries, "stale": self.stale,
+                "bad_frames": self.bad_frames, "cost_unit": self.cost_unit,
+                "cost_max": int(c.max()) if c.size else None,
+                "cost_median": float(np.median(c)) if c.size else None,
+                "cost_p99": float(np.percentile(c, 99)) if c.size else None,
+                "link_status": self.link_status}
+
+
+def msg_dict(msg) -> dict:
+    d = msg.to_dict()
+    d.pop("mavpackettype", None)
+    return d
+
+
+class Link:
+    """A transport plus the dialect's parser, with every frame recorded to an optional .tlog."""
+
+    def __init__(self, transport, tlog_path: Path | None = None) -> None:
+        self.transport = transport
+        self.mav = protocol.new_mav()
+        self.mod = protocol.load_dialect()
+        self.tlog = TlogWriter(tlog_path) if tlog_path else None
+        self._pending: deque = deque()
+        self.bad_frames = 0
+        self.received = 0
+        self.sent = 0
+
+    def send(self, frame: bytes) -> None:
+        if self.tlog:
+            self.tlog.write(frame)
+        self.transport.write(frame)
+        self.sent += 1
+
+    def recv(self, timeout: float):
+        """The next good message, or None if none arrived within `timeout` seconds."""
+        if self._pending:
+            return self._pending.popleft()
+        deadline = time.monotonic() + timeout
+        while True:
+            data = self.transport.read(max(0.0, deadline - time.monotonic()))
+            if data:
+                msgs = self.mav.parse_buffer(data) or []
+                for m in msgs:
+                    if m.get_type() == "BAD_DATA":
+                        self.bad_frames += 1
+                        continue
+                    if self.tlog:
+                        self.tlog.write(bytes(m.get_msgbuf()))
+                    self.received += 1
+                    self._pending.append(m)
+                if self._pending:
+                    return self._pending.popleft()
+            if time.monotonic() >= deadline:
+                return None
+
+    def wait_for(self, msg_type: str, timeout: float, pred=None, on_other=None):
+        deadline = time.monotonic() + timeout
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return None
+            m = self.recv(left)
+            if m is None:
+                return None
+            if m.get_type() == msg_type and (pred is None or pred(m)):
+                return m
+            if on_other is not None:
+                on_other(m)
+
+    def request_status(self, timeout: float = 2.0) -> dict | None:
+        self.send(protocol.pack_request_status(self.mav))
+        m = self.wait_for("TILT_STATUS", timeout)
+        return msg_dict(m) if m is not None else None
+
+    def shutdown(self) -> None:
+        """Ask the firmware to exit (status 0)."""
+        self.send(protocol.pack_shutdown(self.mav))
+
+    def close(self) -> None:
+        if self.tlog:
+            self.tlog.close()
+
+
+def decode_step_out(msg) -> StepOut:
+    r = protocol.decode_raw(msg)
+    return StepOut(step=int(r["step"]), w=np.array(r["w"], dtype=np.float32),
+                   beta=np.array(r["beta"], dtype=np.float32), status=int(r["status"]),
+                   cost=int(r["cost"]))
+
+
+def upload_trajectory(link: Link, traj: dict, dt: float, timeout_ms: int = 0,
+                      boot_timeout: float = 10.0, timeout: float = 1.0, retries: int = 5) -> dict:
+    """Wait for the target's HEARTBEAT, send TILT_TRAJ, return TILT_TRAJ_ACK as a dict."""
+    hb = link.wait_for("HEARTBEAT", boot_timeout, pred=lambda m: m.get_srcSystem() == 1)
+    if hb is None:
+        raise LockstepError(f"no HEARTBEAT from the target within {boot_timeout} s")
+    frame = protocol.pack_traj(link.mav, traj, dt, timeout_ms=timeout_ms)
+    for _ in range(retries + 1):
+        link.send(frame)
+        ack = link.wait_for("TILT_TRAJ_ACK", timeout)
+        if ack is not None:
+            d = msg_dict(ack)
+            if d["status"] != 0:
+                raise LockstepError(f"target rejected the trajectory: tilt_ctl_init status {d['status']}")
+            return d
+    raise LockstepError("no TILT_TRAJ_ACK")
+
+
+def run_lockstep(transport, traj: dict, dt: float, n_steps: int, plant_step: PlantStep, x0, x_dot0,
+                 *, step_timeout: float = 0.5, max_retries: int = 5, timeout_ms: int = 0,
+                 boot_timeout: float = 10.0, tlog_path: Path | None = None, target: str | None = None,
+                 link: Link | None = None, progress: Callable[[int], None] | None = None,
+                 shutdown: bool = False) -> LockstepResult:
+    """Drive `n_steps` lockstep steps over `transport`; see the module docstring."""
+    own_link = link is None
+    link = link or Link(transport, tlog_path)
+    try:
+        ack = upload_trajectory(link, traj, dt, timeout_ms=timeout_ms, boot_timeout=boot_timeout)
+        w = np.zeros((n_steps, 4), np.float32)
+        beta = np.zeros((n_steps, 4), np.float32)
+        status = np.zeros(n_steps, np.int8)
+        cost = np.zeros(n_steps, np.uint32)
+        xs = np.zeros((n_steps, 6), np.float32)
+        xds = np.zeros((n_steps, 6), np.float32)
+        x = np.asarray(x0, np.float32).copy()
+        xd = np.asarray(x_dot0, np.float32).copy()
+        retries = stale = 0
+        t0 = time.perf_counter()
+        for k in range(n_steps):
+            xs[k], xds[k] = x, xd
+            frame = protocol.pack_step_in(link.mav, k, x, xd)
+            out = None
+            for attempt in range(max_retries + 1):
+                if attempt:
+                    retries += 1
+                link.send(frame)
+                deadline = time.monotonic() + step_timeout
+                while out is None:
+                    m = link.wait_for("TILT_STEP_OUT", deadline - time.monotonic())
+                    if m is None:
+                        break
+                    so = decode_step_out(m)
+                    if so.step == k and so.status != FAILSAFE:
+                        out = so
+                    else:
+                        stale += 1
+                if out is not None:
+                    break
+            if out is None:
+                raise LockstepError(f"step {k}: no TILT_STEP_OUT after {max_retries} retries")
+            w[k], beta[k], status[k], cost[k] = out.w, out.beta, out.status, out.cost
+            x, xd = plant_step(k, out)
+            x = np.asarray(x, np.float32)
+            xd = np.asarray(xd, np.float32)
+            if progress is not None:
+                progress(k)
+        wall = time.perf_counter() - t0
+        st = link.request_status()
+        if shutdown:
+            link.shutdown()
+        return LockstepResult(target=target or getattr(transport, "name", "link"), steps=n_steps, w=w,
+                              beta=beta, status=status, cost=cost, x_in=xs, x_dot_in=xds, wall_s=wall,
+                              retries=retries, stale=stale, bad_frames=link.bad_frames,
+                              cost_unit=ack.get("cost_unit"), ack=ack, link_status=st)
+    finally:
+        if own_link:
+            link.close()

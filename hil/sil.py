@@ -1,0 +1,161 @@
+"""In-process SIL: the controller C compiled for the host as a shared library, driven by ctypes.
+
+    ctl = SilController(gen_dir)            # compiles GEN_DIR/*.c + firmware_c/tilt_math.c (cached)
+    ctl.init(traj, dt)
+    status, w, beta, s = ctl.step(k, x, x_dot)   # float32 numpy arrays
+
+The library is built with codegen.toolchain.compile_host_shared (strict warnings, -ffp-contract=off,
+-fno-math-errno) and cached under build/sil/<content hash>/. The structs of tilt_ctl_api.h are
+mirrored below. The size of the opaque tilt_ctl_t comes from ``size_t tilt_ctl_sizeof(void)``, which
+the controller must export (the fake does; the generator is asked to emit it); the storage is a
+16-byte-aligned ctypes buffer of that size.
+"""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import time
+from pathlib import Path
+
+import numpy as np
+
+from codegen.toolchain import DETERMINISM, STRICT_WARNINGS, compile_host_shared
+
+from .lockstep import LockstepResult, StepOut
+
+REPO = Path(__file__).resolve().parent.parent
+FIRMWARE = REPO / "firmware_c"
+BUILD = REPO / "build" / "sil"
+
+F6 = ctypes.c_float * 6
+F4 = ctypes.c_float * 4
+
+
+class TiltTraj(ctypes.Structure):
+    _fields_ = [("amplitude", F6), ("frequency", F6), ("phase", F6), ("offset", F6)]
+
+
+class TiltCtlIn(ctypes.Structure):
+    _fields_ = [("step", ctypes.c_uint32), ("x", F6), ("x_dot", F6)]
+
+
+class TiltCtlOut(ctypes.Structure):
+    _fields_ = [("w", F4), ("beta", F4), ("s", F6)]
+
+
+def controller_sources(gen_dir: Path) -> list[Path]:
+    gen_dir = Path(gen_dir)
+    srcs = sorted(gen_dir.glob("*.c"))
+    if not srcs:
+        raise FileNotFoundError(f"no .c files in {gen_dir}")
+    if not (gen_dir / "tilt_ctl.h").is_file():
+        raise FileNotFoundError(f"{gen_dir}/tilt_ctl.h not found")
+    math_c = FIRMWARE / "tilt_math.c"
+    if math_c.is_file():
+        srcs.append(math_c)
+    return srcs
+
+
+def build_library(gen_dir: Path, build: Path = BUILD) -> Path:
+    gen_dir = Path(gen_dir).resolve()
+    srcs = controller_sources(gen_dir)
+    h = hashlib.sha256()
+    inputs = srcs + sorted(gen_dir.glob("*.h")) + sorted(FIRMWARE.glob("*.h"))
+    for p in inputs:
+        h.update(str(p).encode())
+        h.update(p.read_bytes())
+    h.update(" ".join(STRICT_WARNINGS + DETERMINISM).encode())
+    out_dir = Path(build) / h.hexdigest()[:16]
+    lib = out_dir / "libtiltctl.so"
+    if not lib.is_file():
+        out_dir.mkdir(parents=True, exist_ok=True)
+        tmp = out_dir / "libtiltctl.so.tmp"
+        compile_host_shared(srcs, tmp, include_dirs=[gen_dir, FIRMWARE])
+        tmp.replace(lib)
+    return lib
+
+
+def _arr(values, n) -> np.ndarray:
+    a = np.ascontiguousarray(np.asarray(values, dtype=np.float32).reshape(-1))
+    if a.size != n:
+        raise ValueError(f"expected {n} values, got {a.size}")
+    return a
+
+
+class SilController:
+    def __init__(self, gen_dir: Path, lib_path: Path | None = None) -> None:
+        self.lib_path = Path(lib_path) if lib_path else build_library(gen_dir)
+        lib = ctypes.CDLL(str(self.lib_path))
+        try:
+            sizeof = lib.tilt_ctl_sizeof
+        except AttributeError as e:
+            raise RuntimeError("the controller does not export size_t tilt_ctl_sizeof(void); the SIL "
+                               "needs it to allocate tilt_ctl_t") from e
+        sizeof.restype = ctypes.c_size_t
+        sizeof.argtypes = []
+        self.ctl_size = int(sizeof())
+        # 16-byte alignment: over-allocate and offset (ctypes buffers are malloc-aligned already).
+        self._buf = ctypes.create_string_buffer(self.ctl_size + 16)
+        addr = ctypes.addressof(self._buf)
+        self._ctl = ctypes.c_void_p(addr + ((-addr) % 16))
+        lib.tilt_ctl_init.restype = ctypes.c_int32
+        lib.tilt_ctl_init.argtypes = [ctypes.c_void_p, ctypes.POINTER(TiltTraj), ctypes.c_float]
+        lib.tilt_ctl_step.restype = ctypes.c_int32
+        lib.tilt_ctl_step.argtypes = [ctypes.c_void_p, ctypes.POINTER(TiltCtlIn), ctypes.POINTER(TiltCtlOut)]
+        lib.tilt_ctl_reset.restype = None
+        lib.tilt_ctl_reset.argtypes = [ctypes.c_void_p]
+        lib.tilt_ctl_safe_output.restype = None
+        lib.tilt_ctl_safe_output.argtypes = [ctypes.POINTER(TiltCtlOut)]
+        self._lib = lib
+        self._in = TiltCtlIn()
+        self._out = TiltCtlOut()
+
+    def init(self, traj: dict, dt: float) -> int:
+        t = TiltTraj()
+        for name in ("amplitude", "frequency", "phase", "offset"):
+            ctypes.memmove(getattr(t, name), _arr(traj[name], 6).ctypes.data, 24)
+        return int(self._lib.tilt_ctl_init(self._ctl, ctypes.byref(t), ctypes.c_float(np.float32(dt))))
+
+    def reset(self) -> None:
+        self._lib.tilt_ctl_reset(self._ctl)
+
+    def step(self, k: int, x, x_dot):
+        """One step: (status, w[4], beta[4], s[6]) with the exact float32 bits."""
+        self._in.step = int(k) & 0xFFFFFFFF
+        ctypes.memmove(self._in.x, _arr(x, 6).ctypes.data, 24)
+        ctypes.memmove(self._in.x_dot, _arr(x_dot, 6).ctypes.data, 24)
+        st = int(self._lib.tilt_ctl_step(self._ctl, ctypes.byref(self._in), ctypes.byref(self._out)))
+        raw = np.frombuffer(bytes(self._out), dtype=np.float32)
+        return st, raw[0:4].copy(), raw[4:8].copy(), raw[8:14].copy()
+
+    def safe_output(self):
+        o = TiltCtlOut()
+        self._lib.tilt_ctl_safe_output(ctypes.byref(o))
+        raw = np.frombuffer(bytes(o), dtype=np.float32)
+        return raw[0:4].copy(), raw[4:8].copy(), raw[8:14].copy()
+
+
+def run_sil(ctl: SilController, traj: dict, dt: float, n_steps: int, plant_step, x0, x_dot0) -> LockstepResult:
+    """The lockstep loop in-process (same plant callback and result type as hil.lockstep)."""
+    st = ctl.init(traj, dt)
+    if st != 0:
+        raise RuntimeError(f"tilt_ctl_init returned {st}")
+    w = np.zeros((n_steps, 4), np.float32)
+    beta = np.zeros((n_steps, 4), np.float32)
+    status = np.zeros(n_steps, np.int8)
+    xs = np.zeros((n_steps, 6), np.float32)
+    xds = np.zeros((n_steps, 6), np.float32)
+    x = np.asarray(x0, np.float32).copy()
+    xd = np.asarray(x_dot0, np.float32).copy()
+    t0 = time.perf_counter()
+    for k in range(n_steps):
+        xs[k], xds[k] = x, xd
+        s_, w_, b_, sv = ctl.step(k, x, xd)
+        w[k], beta[k], status[k] = w_, b_, s_
+        x, xd = plant_step(k, StepOut(step=k, w=w_, beta=b_, status=s_, cost=0, s=sv))
+        x = np.asarray(x, np.float32)
+        xd = np.asarray(xd, np.float32)
+    wall = time.perf_counter() - t0
+    return LockstepResult(target="sil", steps=n_steps, w=w, beta=beta, status=status,
+                          cost=np.zeros(n_steps, np.uint32), x_in=xs, x_dot_in=xds, wall_s=wall,
+                          ack={"ctl_size": ctl.ctl_size})

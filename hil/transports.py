@@ -1,0 +1,300 @@
+"""Byte transports to a target: the host firmware on a pty, QEMU's UART over TCP, a real serial port.
+
+Every transport has the same small interface (``write(bytes)``, ``read(timeout) -> bytes``,
+``close()``) and is a context manager. Processes are started in their own session (process group)
+and killed as a group; every live transport is registered so that ``atexit`` and SIGINT/SIGTERM
+handlers close it: no QEMU or firmware process outlives the Python that started it.
+"""
+from __future__ import annotations
+
+import atexit
+import os
+import select
+import shutil
+import signal
+import socket
+import subprocess
+import threading
+import time
+import tty
+import weakref
+from pathlib import Path
+
+_live: "weakref.WeakSet[Transport]" = weakref.WeakSet()
+_handlers_installed = False
+_lock = threading.Lock()
+
+
+class TransportError(RuntimeError):
+    """The target could not be started or the link broke."""
+
+
+def close_all() -> None:
+    """Close every live transport (atexit and signal handlers call this)."""
+    for t in list(_live):
+        try:
+            t.close()
+        except Exception:  # pragma: no cover - best effort at exit
+            pass
+
+
+def _on_signal(signum, frame):
+    close_all()
+    prev = _previous.get(signum)
+    if callable(prev):
+        prev(signum, frame)
+    elif prev == signal.SIG_IGN:
+        return
+    else:
+        signal.signal(signum, signal.SIG_DFL)
+        os.kill(os.getpid(), signum)
+
+
+_previous: dict = {}
+
+
+def _install_handlers() -> None:
+    global _handlers_installed
+    with _lock:
+        if _handlers_installed:
+            return
+        atexit.register(close_all)
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+                _previous[sig] = signal.getsignal(sig)
+                signal.signal(sig, _on_signal)
+        _handlers_installed = True
+
+
+def kill_group(proc: subprocess.Popen | None, grace: float = 1.0) -> int | None:
+    """SIGTERM the process group, then SIGKILL after `grace` seconds; reap. Returns the exit code."""
+    if proc is None:
+        return None
+    if proc.poll() is None:
+        try:
+            os.killpg(proc.pid, signal.SIGTERM)
+        except ProcessLookupError:
+            pass
+        try:
+            proc.wait(timeout=grace)
+        except subprocess.TimeoutExpired:
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            proc.wait(timeout=5)
+    return proc.returncode
+
+
+class Transport:
+    """Base class: a byte link. Subclasses implement _write/_read/_close."""
+
+    name = "transport"
+    proc: subprocess.Popen | None = None
+
+    def __init__(self) -> None:
+        _install_handlers()
+        _live.add(self)
+        self._closed = False
+
+    def write(self, data: bytes) -> None:
+        raise NotImplementedError
+
+    def read(self, timeout: float) -> bytes:
+        """Bytes that arrived within `timeout` seconds (b'' if none)."""
+        raise NotImplementedError
+
+    def close(self) -> None:
+        self._closed = True
+        _live.discard(self)
+
+    def wait(self, timeout: float = 5.0) -> int | None:
+        """Wait for the target process to exit by itself; its return code (None if no process)."""
+        if self.proc is None:
+            return None
+        try:
+            return self.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+class PtyTransport(Transport):
+    """Spawn `cmd` (the host firmware) with its stdin/stdout on a raw pty."""
+
+    name = "pty"
+
+    def __init__(self, cmd: list[str], stderr_path: Path | None = None) -> None:
+        super().__init__()
+        master, slave = os.openpty()
+        tty.setraw(slave)
+        tty.setraw(master)
+        self._master = master
+        self._stderr = open(stderr_path, "wb") if stderr_path else subprocess.DEVNULL
+        try:
+            self.proc = subprocess.Popen(cmd, stdin=slave, stdout=slave, stderr=self._stderr,
+                                         start_new_session=True, close_fds=True)
+        finally:
+            os.close(slave)
+
+    def write(self, data: bytes) -> None:
+        view = memoryview(data)
+        while view:
+            try:
+                n = os.write(self._master, view)
+            except OSError as e:
+                raise TransportError(f"pty write failed: {e}") from e
+            view = view[n:]
+
+    def read(self, timeout: float) -> bytes:
+        r, _, _ = select.select([self._master], [], [], max(0.0, timeout))
+        if not r:
+            return b""
+        try:
+            return os.read(self._master, 65536)
+        except OSError:  # EIO: the child side closed
+            time.sleep(min(timeout, 0.01))
+            return b""
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        super().close()
+        kill_group(self.proc)
+        try:
+            os.close(self._master)
+        except OSError:
+            pass
+        if self._stderr not in (None, subprocess.DEVNULL):
+            self._stderr.close()
+
+
+QEMU = "qemu-system-arm"
+
+
+class QemuTransport(Transport):
+    """QEMU mps2-an386 (Cortex-M4F) running `elf`, UART0 connected to a TCP socket we listen on.
+
+    Python listens first and QEMU connects (``-serial tcp:127.0.0.1:PORT,nodelay=on``), so nothing
+    the firmware sends at boot is lost. ``-icount shift=7,align=off,sleep=off`` makes SysTick count
+    exactly 3.2 ticks per instruction; semihosting is on so the firmware can exit with a status.
+    """
+
+    name = "qemu"
+
+    def __init__(self, elf: Path, icount: str | None = "shift=7,align=off,sleep=off",
+                 machine: str = "mps2-an386", log_path: Path | None = None,
+                 connect_timeout: float = 10.0, extra: list[str] | None = None) -> None:
+        super().__init__()
+        if shutil.which(QEMU) is None:
+            raise TransportError(f"{QEMU} not found on PATH (apt-get install qemu-system-arm)")
+        self._listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self._listener.bind(("127.0.0.1", 0))
+        self._listener.listen(1)
+        port = self._listener.getsockname()[1]
+        self.cmd = [QEMU, "-M", machine, "-cpu", "cortex-m4", "-kernel", str(elf),
+                    "-display", "none", "-monitor", "none", "-nodefaults",
+                    "-serial", f"tcp:127.0.0.1:{port},nodelay=on",
+                    "-semihosting-config", "enable=on,target=native"]
+        if icount:
+            self.cmd += ["-icount", icount]
+        self.cmd += list(extra or [])
+        self.log_path = Path(log_path) if log_path else None
+        self._log = open(self.log_path, "wb") if self.log_path else subprocess.DEVNULL
+        self.proc = subprocess.Popen(self.cmd, stdin=subprocess.DEVNULL, stdout=self._log,
+                                     stderr=self._log, start_new_session=True, close_fds=True)
+        self._listener.settimeout(0.1)
+        deadline = time.monotonic() + connect_timeout
+        self._sock = None
+        while self._sock is None:
+            try:
+                self._sock, _ = self._listener.accept()
+            except socket.timeout:
+                if self.proc.poll() is not None:
+                    self.close()
+                    raise TransportError(f"QEMU exited ({self.proc.returncode}) before connecting: "
+                                         f"{' '.join(self.cmd)}\n{self.log_text()}")
+                if time.monotonic() > deadline:
+                    self.close()
+                    raise TransportError("QEMU did not connect to the UART socket")
+        self._listener.close()
+        self._sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        self._sock.setblocking(False)
+
+    def log_text(self) -> str:
+        if self.log_path and self.log_path.is_file():
+            return self.log_path.read_text(errors="replace")
+        return ""
+
+    def write(self, data: bytes) -> None:
+        try:
+            self._sock.setblocking(True)
+            self._sock.sendall(data)
+        except OSError as e:
+            raise TransportError(f"QEMU socket write failed: {e}") from e
+        finally:
+            self._sock.setblocking(False)
+
+    def read(self, timeout: float) -> bytes:
+        r, _, _ = select.select([self._sock], [], [], max(0.0, timeout))
+        if not r:
+            return b""
+        try:
+            data = self._sock.recv(65536)
+        except (BlockingIOError, InterruptedError):
+            return b""
+        except OSError:
+            return b""
+        if not data:  # QEMU closed the connection (it exited)
+            time.sleep(min(timeout, 0.01))
+        return data
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        super().close()
+        for s in (getattr(self, "_sock", None), getattr(self, "_listener", None)):
+            if s is not None:
+                try:
+                    s.close()
+                except OSError:
+                    pass
+        kill_group(self.proc)
+        if self._log not in (None, subprocess.DEVNULL):
+            self._log.close()
+
+
+class SerialTransport(Transport):
+    """A real board on a serial port (pyserial), e.g. SerialTransport('/dev/ttyACM0', 921600)."""
+
+    name = "serial"
+
+    def __init__(self, port: str, baud: int = 921600) -> None:
+        super().__init__()
+        import serial  # pyserial
+        self._ser = serial.Serial(port, baudrate=baud, timeout=0, write_timeout=1.0)
+
+    def write(self, data: bytes) -> None:
+        self._ser.write(data)
+
+    def read(self, timeout: float) -> bytes:
+        deadline = time.monotonic() + timeout
+        while True:
+            n = self._ser.in_waiting
+            if n:
+                return self._ser.read(n)
+            if time.monotonic() >= deadline:
+                return b""
+            time.sleep(0.0002)
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        super().close()
+        self._ser.close()

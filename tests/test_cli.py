@@ -1,0 +1,50 @@
+"""The command line: the DESIGN.md contract keys, --help, and clear errors without tracebacks."""
+import json
+import subprocess
+import sys
+
+import pytest
+
+TILTCTL = [sys.executable, "-m", "tiltctl.cli"]
+
+
+def run(*args, check=True):
+    proc = subprocess.run([*TILTCTL, *args], capture_output=True, text=True)
+    if check:
+        assert proc.returncode == 0, proc.stderr
+    return proc
+
+
+def test_help_for_every_command():
+    out = run("--help").stdout
+    for cmd in ("simulate", "reproduce"):
+        assert cmd in out
+        assert "--json" in run(cmd, "--help").stdout
+
+
+def test_simulate_json_contract(tmp_path):
+    plot = tmp_path / "f.png"
+    proc = run("simulate", "--controller", "smc", "--maneuver", "5", "--duration", "3", "--challenged",
+               "--seed", "2", "--json", "--plot", str(plot))
+    doc = json.loads(proc.stdout.strip().splitlines()[-1])
+    for key in ("tt_mae", "tt_mae_axes", "diverged", "steps", "wall_s"):
+        assert key in doc
+    assert len(doc["tt_mae_axes"]) == 6 and doc["steps"] == 3000 and doc["diverged"] is False
+    assert doc["challenges"] == ["motor-lag", "servo-rate", "actuation-error", "params", "wind"]
+    assert plot.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("args, message", [
+    (["simulate", "--maneuver", "7"], "maneuvers 1..5"),
+    (["simulate", "--duration", "-1"], "positive"),
+    (["simulate", "--seed", "x"], "whole number"),
+    (["simulate", "--challenge", "gust"], "unknown challenge 'gust'"),
+    (["simulate", "--trajectory", "/nonexistent.json"], "file not found"),
+    (["simulate", "--controller", "smc", "--net", "mlp"], "--net applies"),
+    (["simulate", "--controller", "neural-smc", "--model", "/nonexistent-model"], "nonexistent-model"),
+])
+def test_bad_input_is_one_clear_line(args, message):
+    proc = run(*args, check=False)
+    assert proc.returncode == 2
+    assert message in proc.stderr
+    assert "Traceback" not in proc.stderr

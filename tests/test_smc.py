@@ -1,0 +1,113 @@
+"""The sliding-mode controller: the law, the allocation, the safe outputs, closed-loop tracking."""
+import math
+
+import numpy as np
+import pytest
+
+from tiltctl import model, sim, trajectory
+from tiltctl.params import NOMINAL
+from tiltctl.plant import Challenges
+from tiltctl.smc import (PACK, SMC, STATUS_OK, STATUS_REJECTED, STATUS_SATURATED, STATUS_SINGULAR, Gains,
+                         packed_law_function)
+
+
+def test_hover_is_a_fixed_point():
+    u, status, s = SMC().command(np.zeros((1, 12)), np.zeros((1, 18)))
+    assert status[0] == STATUS_OK
+    np.testing.assert_allclose(u[0, :4], NOMINAL.w_hover, rtol=1e-12)
+    np.testing.assert_allclose(u[0, 4:], 0.0, atol=1e-12)
+    np.testing.assert_allclose(s, 0.0)
+
+
+def test_allocation_realises_the_desired_acceleration():
+    """With the exact model, the commanded (w, beta) produce exactly x_d_ddot - lambda e_dot - K tanh(sigma s)."""
+    rng = np.random.default_rng(0)
+    ctl = SMC()
+    g = Gains()
+    lam, K, sig = (np.array(v) for v in (g.lam, g.K, g.sigma))
+    for _ in range(50):
+        x = np.zeros(12)
+        x[3:5] = rng.uniform(-0.8, 0.8, 2)
+        x[5] = rng.uniform(-3, 3)
+        x[6:] = rng.uniform(-1, 1, 6)
+        ref = rng.uniform(-0.5, 0.5, 18)
+        u, status, s = ctl.command(x[None], ref[None])
+        if status[0] != STATUS_OK:
+            continue
+        e, e_dot = x[:6] - ref[:6], x[6:] - ref[6:12]
+        want = ref[12:] - lam * e_dot - K * np.tanh(sig * (e_dot + lam * e))
+        got = model.accel(x, u[0])
+        np.testing.assert_allclose(got, want, atol=1e-9 * max(1.0, np.abs(want).max()))
+
+
+def test_minimum_norm_matches_pseudo_inverse():
+    rng = np.random.default_rng(1)
+    fn = packed_law_function(None)
+    for _ in range(20):
+        x = np.zeros(12)
+        x[3:6] = rng.uniform(-1, 1, 3)
+        a, g = model.affine(x)
+        ref = np.zeros(18)
+        ref[:6] = x[:6]                       # on the reference: e = e_dot = s = 0
+        ref[12:] = rng.uniform(-2, 2, 6)
+        out = np.asarray(fn(x, ref, Gains().vector(), 1e9, a, g)).ravel()
+        w_des = ref[12:] - a
+        np.testing.assert_allclose(out[PACK["v"]], np.linalg.pinv(g) @ w_des, rtol=1e-9, atol=1e-6)
+
+
+def test_bad_numbers_give_the_safe_command():
+    ctl = SMC()
+    x = np.zeros((5, 12))
+    x[0, 0] = np.nan
+    x[1, 9] = np.inf
+    x[2, 4] = math.radians(88.0)
+    ref = np.zeros((5, 18))
+    ref[3, 2] = np.nan
+    u, status, s = ctl.command(x, ref)
+    assert list(status) == [STATUS_REJECTED] * 4 + [STATUS_OK]
+    assert np.all(np.isfinite(u))
+    np.testing.assert_allclose(u[:4, :4], NOMINAL.w_hover)
+    np.testing.assert_array_equal(u[:4, 4:], 0.0)
+
+
+class _ZeroRowSource:
+    name = "broken"
+    params = NOMINAL
+
+    def reset(self, batch=1):
+        pass
+
+    def affine(self, x):
+        a, g = model.affine(x)
+        g = g.copy()
+        g[:, 3, :] = g[:, 4, :]      # two equal rows: G G^T singular
+        return a, g
+
+
+def test_singular_g_gives_the_safe_command():
+    u, status, _ = SMC(source=_ZeroRowSource()).command(np.zeros((1, 12)), np.zeros((1, 18)))
+    assert status[0] == STATUS_SINGULAR
+    np.testing.assert_allclose(u[0, :4], NOMINAL.w_hover)
+
+
+def test_saturation_status():
+    ref = np.zeros((1, 18))
+    ref[0, 14] = 60.0         # 6 g upwards: more than the rotors can give
+    u, status, _ = SMC().command(np.zeros((1, 12)), ref)
+    assert status[0] == STATUS_SATURATED and np.max(u[0, :4]) == pytest.approx(NOMINAL.w_max)
+
+
+def test_tracking_nominal_and_challenged_short():
+    """Short flights (the full-length acceptance runs are in the README and the reproduce report)."""
+    trajs = [trajectory.maneuver(5)] * 2
+    res, _ = sim.simulate(SMC(), trajs, [1, 2], 15.0, Challenges.parse(None, all_on=True))
+    for r in res:
+        assert not r.diverged and r.tt_mae < 0.05
+    res, _ = sim.simulate(SMC(), trajs[:1], [1], 15.0)
+    assert not res[0].diverged and res[0].tt_mae < 0.01
+    assert res[0].tt_mae_axes[3] < 1e-4   # attitude converges fast
+
+
+def test_gains_validation():
+    with pytest.raises(ValueError, match="gains.K"):
+        Gains(K=(1, 2, 3))

@@ -1,0 +1,306 @@
+"""Accuracy and cost of firmware_c/tilt_math.c (benchmark script, not a test).
+
+    .venv/bin/python -m tiltctl.benchmarks.math_bench
+
+prints host instructions per call (valgrind callgrind) of every tilt_ function next to glibc's
+expf/tanhf/atan2f/sinf/cosf called from the same driver, and the accuracy table (max error in ulp
+and absolute, against float64 numpy, over dense sweeps plus special values). Everything is compiled
+into a temporary directory with the project's strict flags (codegen.toolchain).
+
+tests/compiled/test_tilt_math.py reuses ``build_vector_lib``, ``VectorLib`` and ``accuracy_table``.
+"""
+from __future__ import annotations
+
+import ctypes
+import re
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from codegen import toolchain
+
+TILT_MATH_C = toolchain.FIRMWARE / "tilt_math.c"
+
+UNARY = ["tilt_expf", "tilt_tanhf", "tilt_sigmoidf", "tilt_sinf", "tilt_cosf", "tilt_sqrtf",
+         "tilt_fourth_rootf"]
+
+# Loops over arrays so that a million-point sweep costs one ctypes call.
+VECTOR_C = r"""
+#include <stddef.h>
+#include "tilt_math.h"
+#define TILT_VEC1(name) \
+    void name##_v(const float* const x, float* const y, const size_t n); \
+    void name##_v(const float* const x, float* const y, const size_t n) \
+    { size_t i; for (i = 0u; i < n; ++i) { y[i] = name(x[i]); } }
+TILT_VEC1(tilt_expf)
+TILT_VEC1(tilt_tanhf)
+TILT_VEC1(tilt_sigmoidf)
+TILT_VEC1(tilt_sinf)
+TILT_VEC1(tilt_cosf)
+TILT_VEC1(tilt_sqrtf)
+TILT_VEC1(tilt_fourth_rootf)
+void tilt_atan2f_v(const float* const y, const float* const x, float* const r, const size_t n);
+void tilt_atan2f_v(const float* const y, const float* const x, float* const r, const size_t n)
+{ size_t i; for (i = 0u; i < n; ++i) { r[i] = tilt_atan2f(y[i], x[i]); } }
+"""
+
+# Callgrind driver: drv_<f> calls <f> N_CALLS times on a table of inputs in the ranges the
+# controller uses; drv_identity measures the loop + call + load/store overhead, subtracted below.
+N_CALLS = 100000
+DRIVER_C = r"""
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+#include "tilt_math.h"
+#define N_IN 4096u
+#define N_CALLS %(n_calls)du
+static float in_a[N_IN];
+static float in_b[N_IN];
+static volatile float sink;
+static uint32_t lcg_state = 12345u;
+/* uniform in [lo, hi) from a 24-bit LCG draw */
+static float uni(const float lo, const float hi)
+{
+    lcg_state = lcg_state * 1664525u + 1013904223u;
+    return lo + (hi - lo) * ((float)(lcg_state >> 8) * (1.0f / 16777216.0f));
+}
+static void fill(const float lo, const float hi)
+{
+    uint32_t i;
+    for (i = 0u; i < N_IN; ++i) { in_a[i] = uni(lo, hi); in_b[i] = uni(lo, hi); }
+}
+__attribute__((noinline)) static float identity(const float x) { sink = 0.0f; return x; }
+__attribute__((noinline)) static float ref_sigmoid(const float x) { return 1.0f / (1.0f + expf(-x)); }
+__attribute__((noinline)) static float ref_sqrt(const float x) { return sqrtf(x); }
+__attribute__((noinline)) static float ref_fourth_root(const float x) { return sqrtf(sqrtf(x)); }
+#define DRV1(tag, fn) __attribute__((noinline)) static void drv_##tag(void) \
+    { uint32_t i; for (i = 0u; i < N_CALLS; ++i) { sink = fn(in_a[i & (N_IN - 1u)]); } }
+#define DRV2(tag, fn) __attribute__((noinline)) static void drv_##tag(void) \
+    { uint32_t i; for (i = 0u; i < N_CALLS; ++i) { sink = fn(in_a[i & (N_IN - 1u)], in_b[i & (N_IN - 1u)]); } }
+DRV1(identity, identity)
+DRV1(tilt_expf, tilt_expf)       DRV1(glibc_expf, expf)
+DRV1(tilt_tanhf, tilt_tanhf)     DRV1(glibc_tanhf, tanhf)
+DRV1(tilt_sigmoidf, tilt_sigmoidf) DRV1(glibc_sigmoidf, ref_sigmoid)
+DRV1(tilt_sinf, tilt_sinf)       DRV1(glibc_sinf, sinf)
+DRV1(tilt_cosf, tilt_cosf)       DRV1(glibc_cosf, cosf)
+DRV2(tilt_atan2f, tilt_atan2f)   DRV2(glibc_atan2f, atan2f)
+DRV1(tilt_sqrtf, tilt_sqrtf)     DRV1(glibc_sqrtf, ref_sqrt)
+DRV1(tilt_fourth_rootf, tilt_fourth_rootf) DRV1(glibc_fourth_rootf, ref_fourth_root)
+int main(const int argc, char** const argv)
+{
+    const char* const which = (argc > 1) ? argv[1] : "";
+#define RUN(tag, lo, hi) if (strcmp(which, #tag) == 0) { fill(lo, hi); drv_##tag(); return 0; }
+    RUN(identity, -10.0f, 10.0f)
+    RUN(tilt_expf, -10.0f, 10.0f)        RUN(glibc_expf, -10.0f, 10.0f)
+    RUN(tilt_tanhf, -5.0f, 5.0f)         RUN(glibc_tanhf, -5.0f, 5.0f)
+    RUN(tilt_sigmoidf, -10.0f, 10.0f)    RUN(glibc_sigmoidf, -10.0f, 10.0f)
+    RUN(tilt_sinf, -1000.0f, 1000.0f)    RUN(glibc_sinf, -1000.0f, 1000.0f)
+    RUN(tilt_cosf, -1000.0f, 1000.0f)    RUN(glibc_cosf, -1000.0f, 1000.0f)
+    RUN(tilt_atan2f, -10.0f, 10.0f)      RUN(glibc_atan2f, -10.0f, 10.0f)
+    RUN(tilt_sqrtf, 0.0f, 100.0f)        RUN(glibc_sqrtf, 0.0f, 100.0f)
+    RUN(tilt_fourth_rootf, 0.0f, 100.0f) RUN(glibc_fourth_rootf, 0.0f, 100.0f)
+    (void)fprintf(stderr, "unknown driver %%s\n", which);
+    return 2;
+}
+"""
+
+# (tilt function, glibc counterpart, input range used for the cost figure)
+COST_CASES = [
+    ("tilt_expf", "glibc_expf", "[-10, 10]"),
+    ("tilt_tanhf", "glibc_tanhf", "[-5, 5]"),
+    ("tilt_sigmoidf", "glibc_sigmoidf", "[-10, 10], glibc: 1/(1+expf(-x))"),
+    ("tilt_sinf", "glibc_sinf", "[-1000, 1000]"),
+    ("tilt_cosf", "glibc_cosf", "[-1000, 1000]"),
+    ("tilt_atan2f", "glibc_atan2f", "y, x in [-10, 10]"),
+    ("tilt_sqrtf", "glibc_sqrtf", "[0, 100], glibc: sqrtf (inlined sqrtss)"),
+    ("tilt_fourth_rootf", "glibc_fourth_rootf", "[0, 100], glibc: sqrtf(sqrtf)"),
+]
+
+
+# ---- building ---------------------------------------------------------------------------------
+
+def build_vector_lib(out_dir: Path) -> Path:
+    """tilt_math.c + the array shim as a host shared library (strict flags, -O2)."""
+    out_dir = Path(out_dir)
+    shim = out_dir / "tilt_math_vec.c"
+    shim.write_text(VECTOR_C)
+    return toolchain.compile_host_shared([TILT_MATH_C, shim], out_dir / "libtilt_math_vec.so",
+                                         include_dirs=[toolchain.FIRMWARE])
+
+
+def build_driver(out_dir: Path) -> Path:
+    out_dir = Path(out_dir)
+    src = out_dir / "tilt_math_driver.c"
+    src.write_text(DRIVER_C % {"n_calls": N_CALLS})
+    # -fno-builtin so gcc cannot fold or inline the glibc calls it is compared with.
+    return toolchain.compile_host_exe([TILT_MATH_C, src], out_dir / "tilt_math_driver",
+                                      include_dirs=[toolchain.FIRMWARE], extra_flags=["-fno-builtin"])
+
+
+class VectorLib:
+    """ctypes access to the array shim: call1('tilt_expf', x), atan2(y, x)."""
+
+    _F = ctypes.POINTER(ctypes.c_float)
+
+    def __init__(self, path: Path):
+        self.lib = ctypes.CDLL(str(path))
+        for name in UNARY:
+            fn = getattr(self.lib, name)
+            fn.restype = ctypes.c_float
+            fn.argtypes = [ctypes.c_float]
+        self.lib.tilt_atan2f.restype = ctypes.c_float
+        self.lib.tilt_atan2f.argtypes = [ctypes.c_float, ctypes.c_float]
+
+    def call1(self, name: str, x) -> np.ndarray:
+        x = np.ascontiguousarray(x, dtype=np.float32)
+        y = np.empty_like(x)
+        getattr(self.lib, name + "_v")(x.ctypes.data_as(self._F), y.ctypes.data_as(self._F),
+                                       ctypes.c_size_t(x.size))
+        return y
+
+    def atan2(self, y, x) -> np.ndarray:
+        y = np.ascontiguousarray(y, dtype=np.float32)
+        x = np.ascontiguousarray(x, dtype=np.float32)
+        r = np.empty_like(x)
+        self.lib.tilt_atan2f_v(y.ctypes.data_as(self._F), x.ctypes.data_as(self._F),
+                               r.ctypes.data_as(self._F), ctypes.c_size_t(x.size))
+        return r
+
+
+# ---- accuracy ---------------------------------------------------------------------------------
+
+def ulp_error(y: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """|y - ref| in units of ulp(ref) (binary32, subnormal ulp 2^-149). A reference beyond the
+    float range counts as exact when y is the correctly rounded infinity."""
+    ref = np.asarray(ref, dtype=np.float64)
+    yd = np.asarray(y, dtype=np.float64)
+    with np.errstate(over="ignore"):
+        ref32 = ref.astype(np.float32).astype(np.float64)
+    exp2 = np.frexp(ref)[1] - 1
+    ulp = np.ldexp(1.0, np.maximum(exp2, -126) - 23)
+    with np.errstate(invalid="ignore"):
+        err = np.abs(yd - ref) / ulp
+    err = np.where(np.isinf(ref32) & (yd == ref32), 0.0, err)
+    return np.where(np.isnan(err), np.inf, err)
+
+
+def _floats_near_multiples_of_pio2(limit: float) -> np.ndarray:
+    """The floats nearest k*pi/2 (and their neighbours): the hardest cases for range reduction."""
+    k = np.arange(1, int(limit / (np.pi / 2)) + 1)
+    v = (k * (np.pi / 2)).astype(np.float32)
+    v = v[v <= limit]
+    x = np.concatenate([v, np.nextafter(v, np.float32(0)), np.nextafter(v, np.float32(np.inf))])
+    return np.concatenate([x, -x])
+
+
+def accuracy_sweeps(n: int = 1_000_000, seed: int = 20261214) -> dict:
+    """name -> (function, input arrays, float64 reference). Deterministic (fixed seed)."""
+    rng = np.random.default_rng(seed)
+    f32 = np.float32
+
+    def cat(*parts):
+        return np.concatenate([np.asarray(p, dtype=np.float32) for p in parts])
+
+    tiny = f32(10.0) ** rng.uniform(-45.0, 0.0, n).astype(np.float32)
+    sw: dict = {}
+    x = cat(np.linspace(-104.0, 89.0, n, dtype=f32), rng.uniform(-20, 20, n), tiny, -tiny)
+    sw["expf"] = ("tilt_expf", (x,), np.exp(x.astype(np.float64)))
+    x = cat(np.linspace(-10.0, 10.0, n, dtype=f32), rng.uniform(0.5, 0.75, n), tiny, -tiny)
+    sw["tanhf"] = ("tilt_tanhf", (x,), np.tanh(x.astype(np.float64)))
+    x = cat(np.linspace(-110.0, 30.0, n, dtype=f32), rng.uniform(-20, 20, n), tiny, -tiny)
+    sw["sigmoidf"] = ("tilt_sigmoidf", (x,), 1.0 / (1.0 + np.exp(-x.astype(np.float64))))
+    for lim, tag in ((1000.0, "|x|<=1000"), (6400.0, "|x|<=6400"), (131072.0, "|x|<=2^17")):
+        x = cat(np.linspace(-lim, lim, n, dtype=f32), rng.uniform(-lim, lim, n),
+                rng.uniform(-4, 4, n // 4), tiny[: n // 4], _floats_near_multiples_of_pio2(lim))
+        x = x[np.abs(x) <= lim]
+        sw[f"sinf {tag}"] = ("tilt_sinf", (x,), np.sin(x.astype(np.float64)))
+        sw[f"cosf {tag}"] = ("tilt_cosf", (x,), np.cos(x.astype(np.float64)))
+    ang = rng.uniform(-np.pi, np.pi, n)
+    rad = 10.0 ** rng.uniform(-30, 30, n)
+    y = cat(rad * np.sin(ang), rng.standard_normal(n), tiny[: n // 4], np.zeros(4))
+    x = cat(rad * np.cos(ang), rng.standard_normal(n), tiny[::-1][: n // 4], [1, -1, 3e38, -3e38])
+    sw["atan2f"] = ("tilt_atan2f", (y, x), np.arctan2(y.astype(np.float64), x.astype(np.float64)))
+    x = cat(f32(10.0) ** rng.uniform(-45.0, 38.5, n).astype(np.float32), rng.uniform(0, 100, n))
+    sw["sqrtf"] = ("tilt_sqrtf", (x,), np.sqrt(x.astype(np.float64)))
+    sw["fourth_rootf"] = ("tilt_fourth_rootf", (x,), np.sqrt(np.sqrt(x.astype(np.float64))))
+    return sw
+
+
+def accuracy_table(lib: VectorLib, n: int = 1_000_000) -> dict:
+    """name -> {points, max_ulp, max_abs, worst_input}."""
+    table = {}
+    for name, (fn, args, ref) in accuracy_sweeps(n).items():
+        y = lib.atan2(*args) if fn == "tilt_atan2f" else lib.call1(fn, args[0])
+        err = ulp_error(y, ref)
+        i = int(np.argmax(err))
+        finite = np.isfinite(ref) & np.isfinite(y)
+        table[name] = {
+            "points": int(ref.size),
+            "max_ulp": float(err[i]),
+            "max_abs": float(np.max(np.abs(y[finite].astype(np.float64) - ref[finite]))),
+            "worst_input": tuple(float(a[i]) for a in args),
+        }
+    return table
+
+
+# ---- cost ---------------------------------------------------------------------------------------
+
+def callgrind_instructions(exe: Path, tag: str, work_dir: Path) -> int:
+    """Instructions executed inside drv_<tag> (inclusive), via callgrind --toggle-collect."""
+    toolchain.require("valgrind")
+    out = Path(work_dir) / f"callgrind.{tag}.out"
+    subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}",
+                    f"--toggle-collect=drv_{tag}", str(exe), tag],
+                   check=True, capture_output=True, text=True)
+    m = re.search(r"^(?:totals|summary):\s+(\d+)", out.read_text(), re.MULTILINE)
+    if m is None:
+        raise RuntimeError(f"no instruction total in {out}")
+    return int(m.group(1))
+
+
+def cost_table(work_dir: Path) -> dict:
+    """tilt name -> {tilt, glibc, ratio, range}: net instructions per call (loop overhead out)."""
+    exe = build_driver(work_dir)
+    base = callgrind_instructions(exe, "identity", work_dir) / N_CALLS
+    table = {}
+    for tilt, ref, rng_desc in COST_CASES:
+        t = callgrind_instructions(exe, tilt, work_dir) / N_CALLS - base
+        g = callgrind_instructions(exe, ref, work_dir) / N_CALLS - base
+        table[tilt] = {"tilt": t, "glibc": g, "ratio": t / g if g > 0 else float("nan"),
+                       "range": rng_desc}
+    table["_overhead_per_call"] = {"identity": base}
+    return table
+
+
+def run() -> dict:
+    """Build everything in a temporary directory; return {'cost': ..., 'accuracy': ...}."""
+    with tempfile.TemporaryDirectory(prefix="tilt_math_bench_") as tmp:
+        lib = VectorLib(build_vector_lib(Path(tmp)))
+        accuracy = accuracy_table(lib)
+        cost = cost_table(Path(tmp))
+    return {"cost": cost, "accuracy": accuracy}
+
+
+def main() -> None:
+    res = run()
+    cost = res["cost"]
+    print("Host instructions per call (valgrind callgrind, x86-64 gcc -O2, net of the "
+          f"{cost['_overhead_per_call']['identity']:.1f}-instruction loop/call overhead)")
+    print(f"{'function':20s} {'tilt':>8s} {'glibc':>8s} {'ratio':>7s}  inputs")
+    for name, row in cost.items():
+        if name.startswith("_"):
+            continue
+        print(f"{name:20s} {row['tilt']:8.1f} {row['glibc']:8.1f} {row['ratio']:7.2f}  {row['range']}")
+    print()
+    print("Accuracy vs float64 numpy (max over the sweep)")
+    print(f"{'function':20s} {'points':>9s} {'max ulp':>8s} {'max abs':>10s}  worst input")
+    for name, row in res["accuracy"].items():
+        worst = ", ".join(f"{v:.9g}" for v in row["worst_input"])
+        print(f"{name:20s} {row['points']:9d} {row['max_ulp']:8.3f} {row['max_abs']:10.3e}  {worst}")
+
+
+if __name__ == "__main__":
+    main()

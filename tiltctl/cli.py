@@ -1,0 +1,173 @@
+"""The ``tiltctl`` command line. Every command takes --help; --json prints one JSON object as the
+last line of stdout; bad input gives a one-line error and exit status 2, never a traceback."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+EXIT_USAGE = 2
+
+
+class CliError(Exception):
+    """A user-facing error: printed as one line, exit status 2."""
+
+
+def _seed(text: str) -> int:
+    try:
+        val = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from None
+    if val < 0:
+        raise argparse.ArgumentTypeError(f"expected a seed >= 0, found {val}")
+    return val
+
+
+def _positive(text: str) -> float:
+    try:
+        val = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, found {text!r}") from None
+    if not (val > 0 and val < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a positive finite number, found {text!r}")
+    return val
+
+
+def _maneuver(text: str) -> int:
+    if text not in {"1", "2", "3", "4", "5"}:
+        raise argparse.ArgumentTypeError(f"expected one of the paper's maneuvers 1..5, found {text!r}")
+    return int(text)
+
+
+def add_flight_args(p: argparse.ArgumentParser, duration: float) -> None:
+    g = p.add_argument_group("flight")
+    g.add_argument("--maneuver", type=_maneuver, default=5,
+                   help="the paper's maneuver 1..5 (1-3 train, 4 validation, 5 test; default 5)")
+    g.add_argument("--trajectory", metavar="FILE", help="a user trajectory JSON file instead of --maneuver "
+                   "(format: README, 'Trajectory files')")
+    g.add_argument("--duration", type=_positive, default=duration, metavar="S",
+                   help=f"flight time in seconds (default {duration:g})")
+    g.add_argument("--challenged", action="store_true",
+                   help="all of the paper's challenges: motor lag, servo slew, actuation errors, "
+                        "parameter changes, wind")
+    g.add_argument("--challenge", metavar="LIST",
+                   help="a comma-separated subset: motor-lag,servo-rate,actuation-error,params,wind")
+    g.add_argument("--seed", type=_seed, default=1, help="seed of the challenge draws (default 1)")
+    g.add_argument("--actuation-mode", choices=("bias", "noise"), default="bias",
+                   help="actuation errors drawn once per run (bias, default) or every step (noise)")
+    g.add_argument("--servo-rate", type=_positive, default=150.0, metavar="DEG_S",
+                   help="servo slew limit with the servo-rate challenge, deg/s (default 150)")
+    g.add_argument("--motor-tau", type=_positive, default=100e-6, metavar="S",
+                   help="BLDC first-order lag with the motor-lag challenge, s (default 100e-6)")
+
+
+def flight_setup(args):
+    from . import trajectory
+    from .plant import Challenges
+    traj = trajectory.load(args.trajectory) if args.trajectory else trajectory.maneuver(args.maneuver)
+    ch = Challenges.parse(args.challenge, args.challenged, actuation_mode=args.actuation_mode,
+                          servo_rate_dps=args.servo_rate, motor_tau=args.motor_tau)
+    return traj, ch
+
+
+def cmd_simulate(args) -> dict:
+    from . import controllers, plots, sim
+    traj, ch = flight_setup(args)
+    if args.net and args.controller == "smc":
+        raise CliError("--net applies to --controller neural-smc or direct, not smc")
+    ctrl = controllers.make(args.controller, args.net, args.model)
+    results, wall = sim.simulate(ctrl, [traj], [args.seed], args.duration, ch, log_every=10,
+                                 progress=not args.no_progress)
+    r = results[0]
+    out = {"controller": args.controller, "net": args.net, "trajectory": r.trajectory, "seed": r.seed,
+           "challenges": r.challenges, "duration_s": args.duration,
+           "tt_mae": r.tt_mae, "tt_mae_axes": r.tt_mae_axes, "diverged": r.diverged,
+           "t_diverge": r.t_diverge, "steps": r.steps, "wall_s": wall,
+           "steps_per_s": r.steps / wall if wall > 0 else None,
+           "max_abs_beta_deg": r.max_abs_beta_deg, "max_w": r.max_w, "status_counts": r.status_counts}
+    if args.plot:
+        label = args.controller + (f" ({args.net})" if args.net else "")
+        plots.flight_figure([r.log], [label], args.plot,
+                            f"{label} on {r.trajectory}" + (f", challenged ({', '.join(r.challenges)})"
+                                                            if r.challenges else ", nominal plant"))
+        out["plot"] = str(args.plot)
+    if not args.json:
+        state = f"DIVERGED at t = {r.t_diverge:.2f} s" if r.diverged else "no divergence"
+        print(f"{out['controller']} on {r.trajectory}, {args.duration:g} s, "
+              f"{'challenged: ' + ','.join(r.challenges) if r.challenges else 'nominal plant'}, seed {r.seed}")
+        print(f"  TT-MAE {r.tt_mae:.5f}  per axis " + " ".join(f"{v:.4g}" for v in r.tt_mae_axes))
+        print(f"  {state}; {r.steps} steps in {wall:.1f} s; max |beta| {r.max_abs_beta_deg:.1f} deg, "
+              f"max w {r.max_w:.0f} rad/s")
+    return out
+
+
+def cmd_reproduce(args) -> dict:
+    from . import reproduce
+    return reproduce.run(Path(args.out), quick=args.quick, progress=not args.no_progress)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="tiltctl",
+        description="Neural-network-enhanced sliding-mode control of a fully actuated tilt-rotor: "
+                    "simulate, collect data, train the plant dynamics predictors, export C, run it in the loop.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    def add(name, func, help_text, description=None):
+        p = sub.add_parser(name, help=help_text, description=description or help_text)
+        p.set_defaults(func=func)
+        p.add_argument("--json", action="store_true", help="print one JSON object as the last line of stdout")
+        p.add_argument("--no-progress", action="store_true", help="no progress bar")
+        return p
+
+    p = add("simulate", cmd_simulate, "fly a controller in closed loop against the plant (model in the loop)",
+            "Fly one flight at 1 kHz (RK4, 4 substeps) and report the tracking error. TT-MAE is the mean over "
+            "time and the six coordinates of |x_bar - x_bar_d| (m and rad).")
+    p.add_argument("--controller", choices=("smc", "neural-smc", "direct"), default="smc",
+                   help="smc: exact nominal model; neural-smc: a and G from the PDP networks; "
+                        "direct: a network mapping (x_bar, x_bar_d) to commands (the paper's negative result)")
+    p.add_argument("--net", choices=("mlp", "lstm", "transformer"), help="network type (default lstm)")
+    p.add_argument("--model", metavar="DIR", help="trained model directory (default build/models/<kind>-<net>)")
+    p.add_argument("--plot", metavar="FILE", help="write the paper-style figure (PNG)")
+    add_flight_args(p, duration=100.0)
+
+    p = add("reproduce", cmd_reproduce, "the main job: the whole pipeline on its defaults, one report",
+            "Run every stage on its defaults and write a Markdown report with figures and the paper's "
+            "tables beside the measured ones.")
+    p.add_argument("--out", default="build/reproduce", metavar="DIR", help="report directory (default build/reproduce)")
+    p.add_argument("--quick", action="store_true", help="short flights and few epochs (for tests)")
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        result = args.func(args)
+    except KeyboardInterrupt:
+        print(f"tiltctl {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except (CliError, ValueError, OSError, RuntimeError) as exc:
+        msg = str(exc).strip() or exc.__class__.__name__
+        print(f"tiltctl {args.command}: error: {msg}", file=sys.stderr)
+        return EXIT_USAGE
+    if args.json:
+        print(json.dumps(result, default=_json_default))
+    return int(result.get("exit_status", 0)) if isinstance(result, dict) else 0
+
+
+def _json_default(obj):
+    import numpy as np
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
