@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from tiltctl import model
+from tiltctl.benchmarks.plain_loop import closed_form   # hand-typed MODEL.md section 6
 from tiltctl.params import NOMINAL, VehicleParams, challenged
 
 
@@ -77,34 +78,6 @@ def test_rank_six_and_conditioning():
     assert np.all(np.linalg.matrix_rank(g, tol=1e-12) == 6)
     cond = sv[:, 0] / sv[:, -1]
     assert 25 < cond.min() and cond.max() < 400       # MODEL.md 10: 31.5 - 245
-
-
-def closed_form(x, p: VehicleParams):
-    """MODEL.md section 6, typed in by hand."""
-    phi, th, psi = x[3:6]
-    dphi, dth, dpsi = x[9:12]
-    c, s = math.cos, math.sin
-    R = np.array([[c(psi) * c(th), c(psi) * s(th) * s(phi) - s(psi) * c(phi), c(psi) * s(th) * c(phi) + s(psi) * s(phi)],
-                  [s(psi) * c(th), s(psi) * s(th) * s(phi) + c(psi) * c(phi), s(psi) * s(th) * c(phi) - c(psi) * s(phi)],
-                  [-s(th), c(th) * s(phi), c(th) * c(phi)]])
-    Winv = np.array([[1, s(phi) * math.tan(th), c(phi) * math.tan(th)], [0, c(phi), -s(phi)],
-                     [0, s(phi) / c(th), c(phi) / c(th)]])
-    kf, km, l, e = p.kf, p.km, p.l, p.e
-    BF = kf * np.array([[0, 1, 0, -1, 0, 0, 0, 0], [-1, 0, 1, 0, 0, 0, 0, 0], [0, 0, 0, 0, 1, 1, 1, 1]])
-    Bt = np.array([[kf * e, -km, -kf * e, km, 0, kf * l, 0, -kf * l],
-                   [-km, kf * e, km, -kf * e, -kf * l, 0, kf * l, 0],
-                   [-kf * l] * 4 + [km, -km, km, -km]])
-    J = np.array([p.Ixx, p.Iyy, p.Izz])
-    G = np.vstack([R @ BF / p.m, Winv @ (Bt / J[:, None])])
-    pp = dphi - dpsi * s(th)
-    q = dth * c(phi) + dpsi * s(phi) * c(th)
-    r = -dth * s(phi) + dpsi * c(phi) * c(th)
-    w0 = np.array([(p.Iyy - p.Izz) * q * r / p.Ixx, (p.Izz - p.Ixx) * pp * r / p.Iyy, (p.Ixx - p.Iyy) * pp * q / p.Izz])
-    wdot = np.array([-dth * dpsi * c(th),
-                     -dphi * dth * s(phi) + dpsi * (dphi * c(phi) * c(th) - dth * s(phi) * s(th)),
-                     -dphi * dth * c(phi) - dpsi * (dphi * s(phi) * c(th) + dth * c(phi) * s(th))])
-    a = np.r_[0, 0, -p.g, Winv @ (w0 - wdot)]
-    return a, G
 
 
 @pytest.mark.parametrize("params", [NOMINAL, NOMINAL.replace(e=0.05), challenged()])

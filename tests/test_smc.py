@@ -111,3 +111,12 @@ def test_tracking_nominal_and_challenged_short():
 def test_gains_validation():
     with pytest.raises(ValueError, match="gains.K"):
         Gains(K=(1, 2, 3))
+
+
+def test_compiled_loop_matches_the_plain_python_reference():
+    """The CasADi MIL loop and the hand-written numpy loop (benchmark baseline) fly the same flight."""
+    from tiltctl.benchmarks import plain_loop
+    traj = trajectory.maneuver(5)
+    x_plain, _ = plain_loop.run_loop(traj, 500, Gains())
+    res, _ = sim.simulate(SMC(), [traj], [1], 0.501, log_every=500)
+    np.testing.assert_allclose(res[0].log["x"][-1], x_plain, atol=1e-12)

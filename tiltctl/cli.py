@@ -102,6 +102,22 @@ def cmd_simulate(args) -> dict:
     return out
 
 
+def cmd_collect(args) -> dict:
+    from . import dataset
+    from .plant import Challenges
+    from .smc import SMC
+    ch = Challenges.parse(args.challenge, args.challenged)
+    ds = dataset.collect(SMC(), duration=args.duration, log_dt=args.log_dt, challenges=ch, seed=args.seed,
+                         progress=not args.no_progress, controller_name=args.controller)
+    out = dataset.save(ds, args.out)
+    if not args.json:
+        print(f"wrote {out}/dataset.npz and dataset.json: {len(ds.arrays['t'])} samples "
+              f"(train {ds.meta['samples_per_split']['train']}, validation "
+              f"{ds.meta['samples_per_split']['validation']}, test {ds.meta['samples_per_split']['test']})")
+    return {"out": str(out), "samples": len(ds.arrays["t"]), "samples_per_split": ds.meta["samples_per_split"],
+            "samples_per_maneuver": ds.meta["samples_per_maneuver"], "wall_s": ds.meta["collect_wall_s"]}
+
+
 def cmd_reproduce(args) -> dict:
     from . import reproduce
     return reproduce.run(Path(args.out), quick=args.quick, progress=not args.no_progress)
@@ -132,6 +148,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", metavar="DIR", help="trained model directory (default build/models/<kind>-<net>)")
     p.add_argument("--plot", metavar="FILE", help="write the paper-style figure (PNG)")
     add_flight_args(p, duration=100.0)
+
+    p = add("collect", cmd_collect, "fly the paper's five maneuvers and log the PDP data set",
+            "Fly maneuvers 1-5 in closed loop for --duration s each and log every --log-dt s: state, "
+            "reference, commands, virtual inputs, true accelerations and the exact a and G (format: "
+            "tiltctl/dataset.py). Maneuvers 1-3 are the training split, 4 validation, 5 test.")
+    p.add_argument("--out", default="build/data", metavar="DIR", help="output directory (default build/data)")
+    p.add_argument("--controller", choices=("smc",), default="smc",
+                   help="the controller that flies the maneuvers (smc: the exact-model SMC)")
+    p.add_argument("--duration", type=_positive, default=200.0, metavar="S", help="seconds per maneuver (default 200)")
+    p.add_argument("--log-dt", type=_positive, default=0.1, metavar="S", help="log interval (default 0.1 s)")
+    p.add_argument("--challenged", action="store_true", help="fly the challenged plant instead of the nominal one")
+    p.add_argument("--challenge", metavar="LIST", help="a comma-separated subset of the challenges")
+    p.add_argument("--seed", type=_seed, default=1, help="challenge seed (default 1)")
 
     p = add("reproduce", cmd_reproduce, "the main job: the whole pipeline on its defaults, one report",
             "Run every stage on its defaults and write a Markdown report with figures and the paper's "

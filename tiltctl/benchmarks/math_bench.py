@@ -120,6 +120,182 @@ COST_CASES = [
 ]
 
 
+# Bare-metal Cortex-M4F harness for qemu -M mps2-an386 (memory map in /work/shared/TARGET.md):
+# reset enables the FPU, copies .data, zeroes .bss, runs tilt_bare_main() and exits QEMU through
+# semihosting with its return code. Text goes out through semihosting SYS_WRITE0.
+ARM_START_C = r"""
+#include <stdint.h>
+int tilt_bare_main(void);
+void tilt_sh_puts(const char* const s);
+void tilt_sh_put_hex(const uint32_t v);
+void tilt_reset(void);
+extern uint32_t _sidata, _sdata, _edata, _sbss, _ebss, _estack;
+__attribute__((section(".isr_vector"), used)) static void* const tilt_vectors[2] = {
+    (void*)&_estack, (void*)tilt_reset};
+static int32_t semihost(const int32_t op, const void* const arg)
+{
+    register int32_t r0 __asm__("r0") = op;
+    register const void* r1 __asm__("r1") = arg;
+    __asm__ volatile("bkpt 0xab" : "+r"(r0) : "r"(r1) : "memory");
+    return r0;
+}
+void tilt_sh_puts(const char* const s) { (void)semihost(0x04, s); } /* SYS_WRITE0 */
+void tilt_sh_put_hex(const uint32_t v)
+{
+    char s[10];
+    uint32_t k;
+    for (k = 0u; k < 8u; ++k) {
+        const uint32_t d = (v >> (28u - 4u * k)) & 0xFu;
+        s[k] = (char)((d < 10u) ? ('0' + d) : ('a' + d - 10u));
+    }
+    s[8] = '\n';
+    s[9] = '\0';
+    tilt_sh_puts(s);
+}
+__attribute__((noreturn)) void tilt_reset(void)
+{
+    static uint32_t exit_block[2] = {0x20026u, 0u}; /* ADP_Stopped_ApplicationExit, code */
+    uint32_t* src = &_sidata;
+    uint32_t* dst;
+    *(volatile uint32_t*)0xE000ED88u |= 0xFu << 20; /* CPACR: CP10/CP11 full access */
+    __asm__ volatile("dsb\n\tisb" ::: "memory");
+    for (dst = &_sdata; dst < &_edata; ++dst) { *dst = *src++; }
+    for (dst = &_sbss; dst < &_ebss; ++dst) { *dst = 0u; }
+    exit_block[1] = (uint32_t)tilt_bare_main();
+    (void)semihost(0x20, exit_block); /* SYS_EXIT_EXTENDED */
+    for (;;) { }
+}
+"""
+
+ARM_LD = """
+MEMORY { FLASH (rx) : ORIGIN = 0x00000000, LENGTH = 4M
+         RAM (rwx)  : ORIGIN = 0x20000000, LENGTH = 4M }
+_estack = 0x20400000;
+SECTIONS {
+  .isr_vector : { KEEP(*(.isr_vector)) } > FLASH
+  .text : { *(.text*) *(.rodata*) . = ALIGN(4); } > FLASH
+  .ARM.exidx : { *(.ARM.exidx*) } > FLASH
+  _sidata = LOADADDR(.data);
+  .data : { _sdata = .; *(.data*) . = ALIGN(4); _edata = .; } > RAM AT > FLASH
+  .bss (NOLOAD) : { _sbss = .; *(.bss*) *(COMMON) . = ALIGN(4); _ebss = .; } > RAM
+  end = .; _end = .;
+}
+"""
+
+
+def build_arm_elf(out_dir: Path, sources, name: str, with_newlib: bool = False) -> Path:
+    """Compile tilt_math.c + sources for the M4F (strict flags) and link a bare-metal ELF."""
+    out_dir = Path(out_dir)
+    (out_dir / "tilt_start.c").write_text(ARM_START_C)
+    (out_dir / "tilt_fw.ld").write_text(ARM_LD)
+    objs = []
+    for src in [TILT_MATH_C, out_dir / "tilt_start.c", *map(Path, sources)]:
+        extra = []
+        if src != TILT_MATH_C:
+            # harness only: the vector table is not ISO C, and there may be no libc to call
+            extra = ["-Wno-pedantic", "-ffreestanding", "-fno-tree-loop-distribute-patterns"]
+        objs.append(toolchain.compile_arm_object(src, out_dir / f"{name}.{src.stem}.o",
+                                                 include_dirs=[toolchain.FIRMWARE], extra_flags=extra))
+    elf = out_dir / f"{name}.elf"
+    libs = (["-specs=nano.specs", "-specs=nosys.specs", "-Wl,--start-group", "-lm", "-lc", "-lgcc",
+             "-Wl,--end-group"] if with_newlib else ["-nostdlib", "-lgcc"])
+    toolchain.run_compiler([toolchain.ARM_CC, *toolchain.ARM_CPU, "-nostartfiles", "-Wl,--gc-sections",
+                            f"-T{out_dir / 'tilt_fw.ld'}", *map(str, objs), *libs, "-o", str(elf)])
+    return elf
+
+
+def run_qemu(elf: Path, icount: bool = False, timeout: float = 120.0) -> str:
+    """Run a harness ELF on qemu-system-arm -M mps2-an386; return its semihosting text."""
+    toolchain.require("qemu-system-arm")
+    cmd = ["qemu-system-arm", "-M", "mps2-an386", "-cpu", "cortex-m4", "-display", "none",
+           "-monitor", "none", "-serial", "none", "-semihosting-config", "enable=on,target=native",
+           "-kernel", str(elf)]
+    if icount:
+        cmd[1:1] = ["-icount", "shift=7,align=off,sleep=off"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} exited {proc.returncode}:\n{proc.stdout}{proc.stderr}")
+    return proc.stdout + proc.stderr
+
+
+# Cortex-M4F cost: SysTick (processor clock = 25 MHz of virtual time) under -icount shift=7 advances
+# 3.2 ticks per guest instruction, so instructions = ticks / 3.2 exactly (TARGET.md).
+ARM_N_CALLS = 1000
+ARM_COST_TAGS = ["identity", "tilt_expf", "newlib_expf", "tilt_tanhf", "newlib_tanhf", "tilt_sigmoidf",
+                 "newlib_sigmoidf", "tilt_sinf", "newlib_sinf", "tilt_cosf", "newlib_cosf",
+                 "tilt_atan2f", "newlib_atan2f", "tilt_sqrtf", "tilt_fourth_rootf"]
+ARM_COST_C = r"""
+#include <math.h>
+#include <stdint.h>
+#include "tilt_math.h"
+#define N_IN 256u
+#define N_CALLS %(n_calls)du
+void tilt_sh_put_hex(const uint32_t v);
+int tilt_bare_main(void);
+static float in_a[N_IN];
+static float in_b[N_IN];
+static volatile float sink;
+static uint32_t lcg_state = 12345u;
+static float uni(const float lo, const float hi)
+{
+    lcg_state = lcg_state * 1664525u + 1013904223u;
+    return lo + (hi - lo) * ((float)(lcg_state >> 8) * (1.0f / 16777216.0f));
+}
+static void fill(const float lo, const float hi)
+{
+    uint32_t i;
+    for (i = 0u; i < N_IN; ++i) { in_a[i] = uni(lo, hi); in_b[i] = uni(lo, hi); }
+}
+#define SYST_CSR (*(volatile uint32_t*)0xE000E010u)
+#define SYST_RVR (*(volatile uint32_t*)0xE000E014u)
+#define SYST_CVR (*(volatile uint32_t*)0xE000E018u)
+__attribute__((noinline)) static float identity(const float x) { sink = 0.0f; return x; }
+__attribute__((noinline)) static float ref_sigmoid(const float x) { return 1.0f / (1.0f + expf(-x)); }
+#define MEASURE1(fn, lo, hi) do { uint32_t i; uint32_t t0; fill(lo, hi); SYST_CVR = 0u; t0 = SYST_CVR; \
+    for (i = 0u; i < N_CALLS; ++i) { sink = fn(in_a[i & (N_IN - 1u)]); } \
+    tilt_sh_put_hex((t0 - SYST_CVR) & 0xFFFFFFu); } while (0)
+#define MEASURE2(fn, lo, hi) do { uint32_t i; uint32_t t0; fill(lo, hi); SYST_CVR = 0u; t0 = SYST_CVR; \
+    for (i = 0u; i < N_CALLS; ++i) { sink = fn(in_a[i & (N_IN - 1u)], in_b[i & (N_IN - 1u)]); } \
+    tilt_sh_put_hex((t0 - SYST_CVR) & 0xFFFFFFu); } while (0)
+int tilt_bare_main(void)
+{
+    SYST_RVR = 0xFFFFFFu;
+    SYST_CVR = 0u;
+    SYST_CSR = 5u; /* enable, processor clock, no interrupt */
+    MEASURE1(identity, -10.0f, 10.0f);
+    MEASURE1(tilt_expf, -10.0f, 10.0f);      MEASURE1(expf, -10.0f, 10.0f);
+    MEASURE1(tilt_tanhf, -5.0f, 5.0f);       MEASURE1(tanhf, -5.0f, 5.0f);
+    MEASURE1(tilt_sigmoidf, -10.0f, 10.0f);  MEASURE1(ref_sigmoid, -10.0f, 10.0f);
+    MEASURE1(tilt_sinf, -1000.0f, 1000.0f);  MEASURE1(sinf, -1000.0f, 1000.0f);
+    MEASURE1(tilt_cosf, -1000.0f, 1000.0f);  MEASURE1(cosf, -1000.0f, 1000.0f);
+    MEASURE2(tilt_atan2f, -10.0f, 10.0f);    MEASURE2(atan2f, -10.0f, 10.0f);
+    MEASURE1(tilt_sqrtf, 0.0f, 100.0f);      MEASURE1(tilt_fourth_rootf, 0.0f, 100.0f);
+    return 0;
+}
+"""
+
+
+def arm_cost_table(work_dir: Path) -> dict:
+    """Cortex-M4F instructions per call (QEMU -icount), tilt_ vs newlib, loop overhead out."""
+    work_dir = Path(work_dir)
+    src = work_dir / "tilt_arm_cost.c"
+    src.write_text(ARM_COST_C % {"n_calls": ARM_N_CALLS})
+    elf = build_arm_elf(work_dir, [src], "tilt_arm_cost", with_newlib=True)
+    words = run_qemu(elf, icount=True).split()
+    if len(words) != len(ARM_COST_TAGS):
+        raise RuntimeError(f"unexpected harness output: {words}")
+    per_call = {t: int(w, 16) / 3.2 / ARM_N_CALLS for t, w in zip(ARM_COST_TAGS, words)}
+    base = per_call.pop("identity")
+    table = {}
+    for name in ("expf", "tanhf", "sigmoidf", "sinf", "cosf", "atan2f", "sqrtf", "fourth_rootf"):
+        t = per_call[f"tilt_{name}"] - base
+        ref = per_call.get(f"newlib_{name}")
+        n = None if ref is None else ref - base
+        table[f"tilt_{name}"] = {"tilt": t, "newlib": n, "ratio": (t / n) if n else None}
+    table["_overhead_per_call"] = {"identity": base}
+    return table
+
+
 # ---- building ---------------------------------------------------------------------------------
 
 def build_vector_lib(out_dir: Path) -> Path:
@@ -281,7 +457,8 @@ def run() -> dict:
         lib = VectorLib(build_vector_lib(Path(tmp)))
         accuracy = accuracy_table(lib)
         cost = cost_table(Path(tmp))
-    return {"cost": cost, "accuracy": accuracy}
+        arm_cost = arm_cost_table(Path(tmp))
+    return {"cost": cost, "arm_cost": arm_cost, "accuracy": accuracy}
 
 
 def main() -> None:
@@ -294,6 +471,17 @@ def main() -> None:
         if name.startswith("_"):
             continue
         print(f"{name:20s} {row['tilt']:8.1f} {row['glibc']:8.1f} {row['ratio']:7.2f}  {row['range']}")
+    arm = res["arm_cost"]
+    print()
+    print("Cortex-M4F instructions per call (qemu-system-arm -icount, arm-none-eabi-gcc -O2, net of the "
+          f"{arm['_overhead_per_call']['identity']:.1f}-instruction overhead; same input ranges)")
+    print(f"{'function':20s} {'tilt':>8s} {'newlib':>8s} {'ratio':>7s}")
+    for name, row in arm.items():
+        if name.startswith("_"):
+            continue
+        ref = "-" if row["newlib"] is None else f"{row['newlib']:.1f}"
+        ratio = "-" if row["ratio"] is None else f"{row['ratio']:.2f}"
+        print(f"{name:20s} {row['tilt']:8.1f} {ref:>8s} {ratio:>7s}")
     print()
     print("Accuracy vs float64 numpy (max over the sweep)")
     print(f"{'function':20s} {'points':>9s} {'max ulp':>8s} {'max abs':>10s}  worst input")
