@@ -19,6 +19,7 @@ The scaling is rounded to float32 exactly as ``nets._Scaled`` does for a float32
 from __future__ import annotations
 
 import io
+import warnings
 
 import numpy as np
 import onnx
@@ -141,7 +142,13 @@ def export(net, *, stateful: bool = False, opset: int = OPSET) -> bytes:
     else:
         args, in_names, out_names = (x,), [INPUT_NAME], [OUTPUT_NAME]
     buf = io.BytesIO()
-    with torch.no_grad():
+    with torch.no_grad(), warnings.catch_warnings():
+        # TorchScript tracer notes about nn.LSTM's Python-side shape checks (static shapes here)
+        warnings.simplefilter("ignore", category=torch.jit.TracerWarning)
+        warnings.filterwarnings("ignore", message="Exporting a model to ONNX with a batch_size")
+        # dynamo=False is deliberate: the dynamo exporter needs onnxscript (not a dependency)
+        warnings.filterwarnings("ignore", message="You are using the legacy TorchScript")
+        warnings.filterwarnings("ignore", message="The feature will be removed")
         torch.onnx.export(mod, args, buf, dynamo=False, opset_version=opset, input_names=in_names,
                           output_names=out_names, do_constant_folding=True, dynamic_axes=None,
                           export_params=True, keep_initializers_as_inputs=False)

@@ -15,11 +15,14 @@ project's flags):
     kernels block and may use FMA) and the tanh/sigmoid implementations (tilt_math vs onnxruntime's),
     which is why the C-vs-onnxruntime agreement is a measured tolerance, not bit equality.
   * Dense layers (Gemm, MatMul): ``y[j] = ((w[j][0]*x[0] + w[j][1]*x[1]) + ...) + w[j][K-1]*x[K-1]``
-    in index order, *then* ``+ bias[j]`` (as ``A*B + C``).  The weights are stored transposed
-    (``w[k][j]``) and the loop runs "for k: for j: y[j] += w[k][j]*x[k]": each y[j] still sums in index
-    order, and the loop over j has independent iterations, so gcc may vectorise it on the host
-    without changing any rounding (an order-changing reduction is never vectorised without
-    -ffast-math / -fassociative-math, which the project never uses).
+    in index order, *then* ``+ bias[j]`` in a separate pass (as ``A*B + C``).  The weights are stored
+    transposed (``w[k][j]``) and the outputs are computed in register blocks of DENSE_BLOCK = 16
+    independent accumulators (``a_i = a_i + w[k][jb+i] * x[k]`` for k = 1..K-1, one walking row
+    pointer).  Blocking only chooses which independent sums are in flight, never the order inside
+    one sum, so gcc may pack a block into SSE registers on the host (it does: SLP, lane-wise
+    mulps/addps) without changing any rounding, and the M4F keeps the 16 sums in S registers.  An
+    order-changing reduction is never vectorised without -ffast-math / -fassociative-math, which the
+    project never uses; the tests check that host and Cortex-M4F outputs are bit-identical.
   * Tanh and Sigmoid call tilt_tanhf / tilt_sigmoidf (firmware_c/tilt_math.h), never libm.
   * LSTM (ONNX gate order i, o, f, c; sequence length 1; forward; no peepholes): gates
     ``(x W^T + h R^T) + (Wb + Rb)``, ``c' = f*c + i*g``, ``h' = o*tanh(c')``.  When the graph proves
@@ -309,7 +312,8 @@ class _Analyzer:
             return
         handler = _HANDLERS.get(op)
         if handler is None:
-            raise _NodeProblem("unsupported operator (supported: " + ", ".join(sorted(_HANDLERS)) + ")")
+            raise _NodeProblem("unsupported operator (supported: "
+                               + ", ".join(sorted([*_HANDLERS, "Constant"])) + ")")
         for i in present:
             if i not in self.rt and i not in self.consts:
                 raise _NodeProblem(f"input {i!r} is not defined before this node")
@@ -324,9 +328,8 @@ class _Analyzer:
         shape = list(v.shape)
         if op in ("Identity", "Dropout"):
             new = shape
-            if op == "Dropout" and len(ins) > 2 and ins[2]:
-                if not all(self.const_int(ins[2]) == [0] for _ in [0]) and self.consts[ins[2]].any():
-                    raise _NodeProblem("Dropout in training mode is not supported")
+            if op == "Dropout" and len(ins) > 2 and ins[2] and any(self.const_int(ins[2])):
+                raise _NodeProblem("Dropout in training mode is not supported")
         elif op == "Cast":
             if at.get("to") != onnx.TensorProto.FLOAT:
                 raise _NodeProblem(f"Cast to {_dtname(at.get('to', 0))}; only FLOAT (float32) is supported")
@@ -663,9 +666,7 @@ _HANDLERS = {
     "Add": _Analyzer.h_binary, "Sub": _Analyzer.h_binary, "Mul": _Analyzer.h_binary,
     "Div": _Analyzer.h_binary,
     "Gemm": _Analyzer.h_gemm, "MatMul": _Analyzer.h_matmul, "LSTM": _Analyzer.h_lstm,
-    "Constant": None,  # handled in visit(); listed so it is named as supported
-}
-_HANDLERS = {k: v for k, v in _HANDLERS.items() if v is not None}
+}   # Constant, and Shape of a static runtime tensor, are handled in _Analyzer.visit
 
 
 def _optimise(plan: _Plan) -> None:
@@ -807,25 +808,36 @@ class _Emitter:
 
         def block(j0: str, width: int, ind: str) -> list[str]:
             out = [f"{ind}float a{i} = {w}[0][{j0}{i}] * {x}[0];" for i in range(width)]
-            out.append(f"{ind}for (int32_t k = 1; k < {kk}; ++k) {{")
-            out.append(f"{ind}    const float xk = {x}[k];")
-            out += [f"{ind}    a{i} = a{i} + {w}[k][{j0}{i}] * xk;" for i in range(width)]
-            out.append(f"{ind}}}")
-            if b:
-                out += [f"{ind}{y}[{j0}{i}] = a{i} + {b}[{j0}{i}];" for i in range(width)]
-            else:
+            if a["k"] == 1:
                 out += [f"{ind}{y}[{j0}{i}] = a{i};" for i in range(width)]
+                return out
+            out.append(f"{ind}for (int32_t k = 1; k < {kk}; ++k) {{")
+            # One walking row pointer: on the M4F the 16 loads then use immediate offsets from a
+            # single base register (indexing w[k][jb + i] made gcc keep 16 column pointers and
+            # spill them), and gcc's SLP vectoriser still packs the block on the host (measured).
+            out[-1:-1] = [f"{ind}const float* wp = &{w}[1][{j0}0];"]
+            out.append(f"{ind}    const float xk = {x}[k];")
+            out += [f"{ind}    a{i} = a{i} + wp[{i}] * xk;" for i in range(width)]
+            out.append(f"{ind}    wp += {nn};")
+            out.append(f"{ind}}}")
+            out += [f"{ind}{y}[{j0}{i}] = a{i};" for i in range(width)]
             return out
 
         if n_full:
-            L.append(f"    for (int32_t jb = 0; jb < ({DENSE_BLOCK} * {n_full}); jb += {DENSE_BLOCK}) {{")
+            blk = self.size_macro("BLOCK", DENSE_BLOCK, "outputs per register block of a dense layer")
+            L.append(f"    for (int32_t jb = 0; jb < (({nn} / {blk}) * {blk}); jb += {blk}) {{")
             L += block("jb + ", DENSE_BLOCK, "        ")
             L.append("    }")
         if rem:
-            L.append("    {")
+            L.append(f"    {{   /* the last {nn} % {DENSE_BLOCK} = {rem} outputs */")
             L += block(f"{DENSE_BLOCK * n_full} + " if n_full else "", rem, "        ")
             L.append("    }")
-        L.append(f"    /* ({nn} outputs, {kk} inputs) */")
+        if b:
+            # A separate pass, not "a_i + b" in the block's stores: gcc 12's SLP vectoriser gives up
+            # on the block when the stores carry the add (measured), and this loop vectorises.
+            L += [f"    for (int32_t j = 0; j < {nn}; ++j) {{",
+                  f"        {y}[j] = {y}[j] + {b}[j];",
+                  "    }"]
         return L
 
     def body(self) -> list[str]:
@@ -975,6 +987,7 @@ def generate(onnx_model, name: str, *, selftest_inputs=None, tolerance=None) -> 
     hdr = f"tilt_nn_{ident}.h"
     guard = f"TILT_NN_{upper}_H_INCLUDED"
     stateful = em.stateful
+    fig = _figures(plan)
 
     # ---------------- header ----------------
     H = [_banner(f"Network {name!r}: physical inputs -> physical outputs, float32.", sha, model),
@@ -982,7 +995,10 @@ def generate(onnx_model, name: str, *, selftest_inputs=None, tolerance=None) -> 
          "#ifdef __cplusplus", 'extern "C" {', "#endif", "",
          f"#define {U}_GENERATOR_VERSION \"{GENERATOR_VERSION}\"",
          f"#define {U}_IN {plan.in_size}   /* input vector length */",
-         f"#define {U}_OUT {plan.out_size}   /* output vector length */"]
+         f"#define {U}_OUT {plan.out_size}   /* output vector length */", "",
+         f"/* Cost per call: {fig['macs']} multiply-accumulates, {fig['activations']} tilt_tanhf/tilt_sigmoidf",
+         f" * calls, {fig['ram_scratch_bytes']} bytes of scratch arrays on the stack; "
+         f"{fig['flash_weight_bytes']} bytes of weights in flash. */"]
     if stateful:
         H += [f"#define {U}_HIDDEN {plan.hidden}   /* LSTM hidden size */", "",
               f"/* Recurrent state carried between steps: h and c of the LSTM (ONNX Y_h, Y_c). */",
@@ -1052,12 +1068,20 @@ def generate(onnx_model, name: str, *, selftest_inputs=None, tolerance=None) -> 
     if selftest_inputs is None:
         rng = np.random.default_rng(0)
         selftest_inputs = rng.uniform(-1.0, 1.0, (DEFAULT_SELFTEST_N, plan.in_size))
-    xs = np.asarray(selftest_inputs, dtype=np.float32).reshape(-1, plan.in_size)
+    xs = np.asarray(selftest_inputs, dtype=np.float32)
+    if xs.ndim == 1:
+        xs = xs.reshape(1, -1)
+    if xs.ndim != 2 or xs.shape[1] != plan.in_size or xs.shape[0] == 0:
+        raise ValueError(f"selftest_inputs: expected shape (N >= 1, {plan.in_size}), found {np.shape(selftest_inputs)}")
+    if not np.all(np.isfinite(xs)):
+        raise ValueError("selftest_inputs: NaN or infinity")
     golden = _golden(data, plan, xs)
     tol = default_tolerance(golden) if tolerance is None else float(tolerance)
     if not (np.isfinite(tol) and tol > 0):
         raise ValueError(f"tolerance: expected a positive finite number, found {tolerance!r}")
-    S = [_banner(f"Self-test of network {name!r}: golden vectors from onnxruntime.", sha, model),
+    import onnxruntime
+    S = [_banner(f"Self-test of network {name!r}: golden vectors from onnxruntime "
+                 f"{onnxruntime.__version__}.", sha, model),
          f'#include "{hdr}"', "", "#include <stdint.h>", "",
          f"#define SELFTEST_N {xs.shape[0]}",
          f"#define SELFTEST_TOL {c_float(tol)}   /* max abs error accepted, per output */", "",
@@ -1094,6 +1118,11 @@ def manifest(onnx_model, name: str, *, max_abs_err_c_vs_ort=None) -> dict:
     max_abs_err_c_vs_ort: as measured by the caller (measure_c_vs_ort), None if not given."""
     model, data = _model_and_bytes(onnx_model)
     plan = _Analyzer(model).run()
+    return {"name": name, "sha256": hashlib.sha256(data).hexdigest(), "generator": GENERATOR_VERSION,
+            **_figures(plan), "max_abs_err_c_vs_ort": max_abs_err_c_vs_ort}
+
+
+def _figures(plan: _Plan) -> dict:
     macs = sum(op.attrs["k"] * op.attrs["n"] for op in plan.ops if op.kind == "dense")
     acts = 0
     for op in plan.ops:
@@ -1105,13 +1134,11 @@ def manifest(onnx_model, name: str, *, max_abs_err_c_vs_ort=None) -> dict:
     scratch = sum(n for b, n in plan.bufsize.items()
                   if b not in (plan.in_buf, plan.state_h, plan.state_c, "out"))
     return {
-        "name": name, "sha256": hashlib.sha256(data).hexdigest(), "generator": GENERATOR_VERSION,
         "n_in": plan.in_size, "n_out": plan.out_size, "stateful": plan.state_h is not None,
         "macs": int(macs), "activations": int(acts), "params_emitted": emitted,
         "onnx_float_params": int(plan.onnx_float_params), "flash_weight_bytes": 4 * emitted,
         "ram_state_bytes": (8 * plan.hidden) if plan.state_h else 0,
         "ram_scratch_bytes": 4 * int(scratch),
-        "max_abs_err_c_vs_ort": max_abs_err_c_vs_ort,
     }
 
 

@@ -221,9 +221,9 @@ def _kernel(fn: ca.Function) -> str:
     if re.search(r"\bmem\b|\breturn [^0]", body):
         raise CodegenError(f"{fn.name()}: unexpected kernel shape")
     body = re.sub(r"^    return 0;\n", "", body, flags=re.M)
-    # CasADi declares its scalars 12 a line; keep its text, rewritten.
+    # CasADi declares its scalars 12 a line; keep its text, rewritten, with one indentation.
     body = _apply(body, _REWRITES)
-    return body
+    return re.sub(r"^[ \t]+", "    ", body, flags=re.M)
 
 
 def _spec_hash(spec: dict) -> str:

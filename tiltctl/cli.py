@@ -77,10 +77,19 @@ def cmd_simulate(args) -> dict:
     if args.net and args.controller == "smc":
         raise CliError("--net applies to --controller neural-smc or direct, not smc")
     ctrl = controllers.make(args.controller, args.net, args.model)
+    plant = None
+    if args.plant == "learned":
+        from .learned_plant import LearnedPlant
+        from .modeldir import load_pdp
+        plant_model = args.plant_model or args.model
+        if not plant_model:
+            raise CliError("--plant learned needs --model DIR (or --plant-model DIR): a trained PDP model directory")
+        net_a, net_g, _ = load_pdp(plant_model)
+        plant = LearnedPlant(net_a, net_g, ch, [args.seed])
     results, wall = sim.simulate(ctrl, [traj], [args.seed], args.duration, ch, log_every=10,
-                                 progress=not args.no_progress)
+                                 progress=not args.no_progress, plant=plant)
     r = results[0]
-    out = {"controller": args.controller, "net": args.net, "trajectory": r.trajectory, "seed": r.seed,
+    out = {"controller": args.controller, "net": args.net, "plant": args.plant, "trajectory": r.trajectory, "seed": r.seed,
            "challenges": r.challenges, "duration_s": args.duration,
            "tt_mae": r.tt_mae, "tt_mae_axes": r.tt_mae_axes, "diverged": r.diverged,
            "t_diverge": r.t_diverge, "steps": r.steps, "wall_s": wall,
@@ -118,6 +127,31 @@ def cmd_collect(args) -> dict:
             "samples_per_maneuver": ds.meta["samples_per_maneuver"], "wall_s": ds.meta["collect_wall_s"]}
 
 
+def cmd_train(args) -> dict:
+    from . import dataset, training
+    if args.what == "pdp" and args.arch not in ("mlp", "lstm"):
+        raise CliError(f"--arch: train pdp takes mlp or lstm, found {args.arch!r}")
+    if args.stateful and (args.what != "pdp" or args.arch != "lstm"):
+        raise CliError("--stateful applies to train pdp --arch lstm only")
+    ds = dataset.load(args.data)
+    out = Path(args.out) if args.out else Path("build/models") / f"{args.what}-{args.arch}"
+    if args.what == "pdp":
+        m = training.train_pdp(args.arch, ds, out, seed=args.seed, targets=args.targets, stateful=args.stateful,
+                               progress=not args.no_progress, quick=args.quick, max_epochs=args.max_epochs)
+    else:
+        if args.targets != "labels":
+            raise CliError("--targets applies to train pdp only")
+        m = training.train_direct(args.arch, ds, out, seed=args.seed, progress=not args.no_progress,
+                                  quick=args.quick, max_epochs=args.max_epochs)
+    result = {"out": str(out), "what": args.what, "arch": args.arch, **m}
+    if not args.json:
+        print(f"wrote {out}")
+        for net, params in (m["params"].items() if isinstance(m["params"], dict) else [(args.arch, m["params"])]):
+            print(f"  {net}: {params} parameters")
+        print("  MAE: " + json.dumps(m["mae"], default=str)[:2000])
+    return result
+
+
 def cmd_reproduce(args) -> dict:
     from . import reproduce
     return reproduce.run(Path(args.out), quick=args.quick, progress=not args.no_progress)
@@ -147,6 +181,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--net", choices=("mlp", "lstm", "transformer"), help="network type (default lstm)")
     p.add_argument("--model", metavar="DIR", help="trained model directory (default build/models/<kind>-<net>)")
     p.add_argument("--plot", metavar="FILE", help="write the paper-style figure (PNG)")
+    p.add_argument("--plant", choices=("true", "learned"), default="true",
+                   help="true: the vehicle (truth); learned: integrate x_bar_ddot = a_hat + G_hat v of a trained PDP")
+    p.add_argument("--plant-model", metavar="DIR", help="PDP model directory of --plant learned (default: --model)")
     add_flight_args(p, duration=100.0)
 
     p = add("collect", cmd_collect, "fly the paper's five maneuvers and log the PDP data set",
@@ -161,6 +198,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--challenged", action="store_true", help="fly the challenged plant instead of the nominal one")
     p.add_argument("--challenge", metavar="LIST", help="a comma-separated subset of the challenges")
     p.add_argument("--seed", type=_seed, default=1, help="challenge seed (default 1)")
+
+    p = add("train", cmd_train, "train the plant dynamics predictors or a direct controller",
+            "train pdp: the a-net and the G-net of the paper's section V (mlp or lstm); train direct: a "
+            "network from (x_bar, x_bar_d) to commands (section IV; mlp, lstm or transformer). Writes a "
+            "model directory (weights with their scaling, model.json with metadata and metrics).")
+    p.add_argument("what", choices=("pdp", "direct"), help="what to train")
+    p.add_argument("--arch", choices=("mlp", "lstm", "transformer"), required=True, help="network architecture")
+    p.add_argument("--data", default="build/data", metavar="DIR", help="data set directory (default build/data)")
+    p.add_argument("--out", metavar="DIR", help="model directory (default build/models/<what>-<arch>)")
+    p.add_argument("--targets", choices=("labels", "structured"), default="labels",
+                   help="labels: the exact a and G; structured: only x_bar_ddot = a + G v (flight logs)")
+    p.add_argument("--stateful", action="store_true", help="LSTM PDP carrying (h, c) across steps")
+    p.add_argument("--seed", type=_seed, default=0, help="training seed (default 0)")
+    p.add_argument("--max-epochs", type=int, metavar="N", help="epoch limit (default: the training defaults)")
+    p.add_argument("--quick", action="store_true", help="a few epochs (for tests)")
 
     p = add("reproduce", cmd_reproduce, "the main job: the whole pipeline on its defaults, one report",
             "Run every stage on its defaults and write a Markdown report with figures and the paper's "

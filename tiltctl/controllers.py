@@ -1,10 +1,15 @@
-"""Building the controllers that ``tiltctl simulate`` and the experiments fly, by name."""
+"""Building the controllers that ``tiltctl simulate`` and the experiments fly, by name.
+
+Every controller has ``reset(batch)`` and ``command(x (B,12), ref (B,18)) -> (u (B,8), status (B,), s (B,6))``.
+"""
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from .params import NOMINAL
-from .smc import SMC, Gains
+from .smc import SMC, STATUS_OK, Gains
 
 CONTROLLERS = ("smc", "neural-smc", "direct")
 PDP_NETS = ("mlp", "lstm")
@@ -17,8 +22,54 @@ def default_model_dir(controller: str, net: str) -> Path:
     return MODELS_DIR / f"{kind}-{net}"
 
 
+class StatefulPDP:
+    """The stateful LSTM PDP (h, c carried across control steps) as an SMC dynamics source."""
+
+    def __init__(self, source, name: str):
+        self._src, self.name, self.params = source, name, NOMINAL
+
+    def reset(self, batch: int = 1) -> None:
+        self._src.reset()
+
+    def affine(self, x):
+        return self._src.affine(x)
+
+
+def neural_source(model_dir, stateful: bool | None = None):
+    """The PDP of a model directory as a dynamics source: inlined CasADi nets for the paper's
+    stateless nets, torch with carried state for the stateful LSTM variant."""
+    from .casadi_nets import SymbolicPDPSource
+    from .modeldir import PDPSource, load_pdp
+    net_a, net_g, meta = load_pdp(model_dir)
+    name = f"pdp-{meta['arch']}"
+    if stateful if stateful is not None else meta.get("stateful", False):
+        return StatefulPDP(PDPSource(net_a, net_g, stateful=True, meta=meta), name + " stateful")
+    return SymbolicPDPSource(net_a, net_g, name)
+
+
+class DirectNetController:
+    """A direct input-output network [x_bar, x_bar_d] -> u flown in closed loop (the paper's
+    section IV). Its commands go to the plant as they are (the plant clips rotor speeds)."""
+
+    def __init__(self, net, meta: dict):
+        import torch
+        self.net = net.double().eval()
+        self.meta = meta
+        self.name = f"direct-{meta.get('arch')}"
+        self._torch = torch
+
+    def reset(self, batch: int = 1) -> None:
+        pass
+
+    def command(self, x, ref):
+        from .direct_nets import direct_inputs
+        with self._torch.no_grad():
+            u = self.net(self._torch.from_numpy(np.ascontiguousarray(direct_inputs(x, ref[:, :6])))).numpy()
+        b = x.shape[0]
+        return u, np.full(b, STATUS_OK, dtype=np.int32), np.zeros((b, 6))
+
+
 def make(controller: str, net: str | None = None, model_dir=None, gains: Gains | None = None):
-    """The controller object (``reset(batch)``, ``command(x, ref) -> (u, status, s)``)."""
     if controller == "smc":
         return SMC(gains=gains, params=NOMINAL)
     if controller not in CONTROLLERS:
@@ -29,8 +80,7 @@ def make(controller: str, net: str | None = None, model_dir=None, gains: Gains |
         raise ValueError(f"--net: {controller} takes one of {', '.join(allowed)}, found {net!r}")
     model_dir = Path(model_dir) if model_dir else default_model_dir(controller, net)
     if controller == "neural-smc":
-        from .modeldir import PDPSource, load_pdp
-        net_a, net_g, meta = load_pdp(model_dir)
-        return SMC(source=PDPSource(net_a, net_g, meta), gains=gains, params=NOMINAL)
-    from .direct_nets import DirectController
-    return DirectController.load(model_dir)
+        return SMC(source=neural_source(model_dir), gains=gains, params=NOMINAL)
+    from .modeldir import load_direct
+    dnet, meta = load_direct(model_dir)
+    return DirectNetController(dnet, meta)

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
@@ -177,10 +178,51 @@ def make_direct(arch: str) -> _Scaled:
 
 def direct_inputs(x, xd):
     """Network input [x_bar (6), x_bar_d (6)] from the 12-state x (N, 12) and reference xd (N, 6)."""
-    import numpy as np
     x, xd = np.asarray(x, dtype=float), np.asarray(xd, dtype=float)
     return np.concatenate([x[..., :6], xd[..., :6]], axis=-1)
 
 
-__all__ = ["DIRECT_ARCHS", "PAPER_PARAMS", "DirectMLP", "DirectLSTM", "DirectTransformer", "KerasMHA",
+class DirectController:
+    """A trained direct controller for closed-loop flight: ``command(x (12,), xd (6,)) -> u (8,)``.
+
+    Runs a float64 copy of the net in eval mode (no dropout) under ``torch.no_grad()``.  The output is
+    the network's raw u = [w1..w4, beta1..beta4]; no clipping (the plant applies its own limits).
+    ``stateful=True`` (LSTM only) carries the (h, c) of every LSTM layer from one call to the next
+    instead of the paper's zero state per sample; ``reset()`` clears it.  The nets are trained with
+    zero state, so the stateful variant is an experiment, not the trained model's semantics.
+    """
+
+    def __init__(self, net, *, stateful: bool = False, meta: dict | None = None):
+        import copy
+        self.meta = meta or {}
+        self.arch = self.meta.get("arch")
+        self.stateful = bool(stateful)
+        if self.stateful and not isinstance(net, DirectLSTM):
+            raise ValueError("stateful=True needs the LSTM direct controller")
+        self.net = copy.deepcopy(net).double().eval()
+        self._state = None
+
+    @classmethod
+    def from_dir(cls, model_dir, *, stateful: bool = False) -> "DirectController":
+        from .modeldir import load_direct
+        net, meta = load_direct(model_dir)
+        return cls(net, stateful=stateful, meta=meta)
+
+    def reset(self) -> None:
+        self._state = None
+
+    def command(self, x, xd):
+        x, xd = np.asarray(x, dtype=np.float64), np.asarray(xd, dtype=np.float64)
+        if x.shape != (12,) or xd.shape != (6,):
+            raise ValueError(f"x, xd: expected shapes (12,) and (6,), found {x.shape} and {xd.shape}")
+        z = torch.from_numpy(np.concatenate([x[:6], xd[:6]])[None, :])
+        with torch.no_grad():
+            if self.stateful:
+                u, self._state = self.net.step(z, self._state)
+            else:
+                u = self.net(z)
+        return u[0].numpy().copy()
+
+
+__all__ = ["DIRECT_ARCHS", "DirectController", "PAPER_PARAMS", "DirectMLP", "DirectLSTM", "DirectTransformer", "KerasMHA",
            "make_direct", "direct_inputs", "count_params"]

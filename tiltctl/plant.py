@@ -95,6 +95,12 @@ def _actuators(w0, b0, w_cmd, b_cmd, tau, decay_on, rate, rate_on, t):
 @functools.lru_cache(maxsize=None)
 def step_function(layout: str, substeps: int) -> ca.Function:
     """step(xs[20], cmd[8], p[9], f_ext[3], cfg[5]) -> xs_next[20]; cfg = [dt, tau, lag_on, rate, rate_on]."""
+    return rk4_step_function(model.functions(layout)["accel"], substeps)
+
+
+def rk4_step_function(accel: ca.Function, substeps: int) -> ca.Function:
+    """One control step of RK4 on ``substeps`` sub-intervals for an acceleration function
+    accel(x[12], u[8], p[9], f_ext[3]) -> x_bar_ddot[6], with the actuators solved exactly."""
     xs = ca.SX.sym("xs", NS)
     cmd = ca.SX.sym("cmd", 8)
     p = ca.SX.sym("p", model.NP)
@@ -104,8 +110,6 @@ def step_function(layout: str, substeps: int) -> ca.Function:
     w0, b0 = xs[12:16], xs[16:20]
     w_cmd, b_cmd = cmd[:4], cmd[4:]
     h = dt / substeps
-
-    accel = model.functions(layout)["accel"]   # called on expressions: inlined
 
     def deriv(x, t):
         w, b = _actuators(w0, b0, w_cmd, b_cmd, tau, lag_on, rate, rate_on, t)
@@ -127,7 +131,7 @@ class Plant:
     """A batch of B flights of the true vehicle, each with its own challenge draw."""
 
     def __init__(self, challenges: Challenges, seeds, nominal: VehicleParams = NOMINAL,
-                 dt: float = 1e-3, substeps: int = 4):
+                 dt: float = 1e-3, substeps: int = 4, step_fn: ca.Function | None = None):
         self.challenges = challenges
         self.nominal = nominal
         self.params = challenges.plant_params(nominal)
@@ -135,7 +139,7 @@ class Plant:
         self.seeds = list(seeds)
         self.batch = len(self.seeds)
         self.draws = [Draw.from_seed(s, nominal) for s in self.seeds]
-        self._fn = step_function(self.params.layout, substeps).map(self.batch)
+        self._fn = (step_fn or step_function(self.params.layout, substeps)).map(self.batch)
         c = challenges
         # Constant inputs converted to CasADi once: numpy -> DM conversion dominates a call.
         self._cfg = ca.DM([dt, c.motor_tau, float(c.motor_lag),

@@ -80,7 +80,193 @@ def stage_mil(ctx: Context) -> Section:
     return Section("Model in the loop: the exact-model SMC", md, data)
 
 
-STAGES = [stage_mil]
+PAPER_PDP_MAE = {("mlp", "a"): (0.0142, 0.0155, 942), ("mlp", "G"): (0.219, 0.222, 11888),
+                 ("lstm", "a"): (0.0049, 0.0046, 1574), ("lstm", "G"): (0.077, 0.076, 20528)}
+PAPER_SMC = {"mlp": (0.161, 1.05, 41.5), "lstm": (0.156, 0.21, 38.5)}
+PAPER_DIRECT = {"mlp": (1400, 45000, 3.86, 10.85), "lstm": (300, 257864, 2.62, 10.61),
+                "transformer": (10000, 14580, 5.26, 9.49)}
+N_SEEDS = 20
+
+
+def stage_data(ctx: Context) -> Section:
+    """The paper's data set: maneuvers 1-5 flown by the exact-model SMC, logged at 10 Hz."""
+    from . import dataset
+    dur = 20.0 if ctx.quick else 200.0
+    ds = dataset.collect(SMC(), duration=dur, progress=ctx.progress)
+    dataset.save(ds, ctx.out / "data")
+    ctx.results["_dataset"] = ds
+    m = ds.meta
+    rows = [[f"{k} ({trajectory.MANEUVER_USAGE[int(k)]})", p, v, m["tt_mae_per_maneuver"][k]]
+            for k, v, p in zip(m["samples_per_maneuver"], m["samples_per_maneuver"].values(),
+                               ["2000", "5000", "1000", "1000", "1000"])]
+    md = (f"Each maneuver flown for {dur:g} s by the exact-model SMC on the nominal plant, logged every 0.1 s "
+          "(`tiltctl collect`). **Departure from the paper:** its table lists 2000/5000/1000/1000/1000 "
+          "samples, but 200 s at 0.1 s gives 2000 per maneuver; we keep all 2000 of each (10,000 in all, the "
+          "paper's stated total). The PDPs train on every other training sample (\"half the data points\").\n\n"
+          + table(["maneuver", "paper's samples", "our samples", "TT-MAE while collecting"], rows))
+    return Section("Data set (paper section IV.A)", md, {k: v for k, v in m.items() if k != "fields"})
+
+
+def stage_train_pdp(ctx: Context) -> Section:
+    """Both PDPs (MLP and LSTM) trained on the exact labels; the MAE table beside the paper's."""
+    from . import training
+    ds = ctx.results["_dataset"]
+    rows, data = [], {}
+    for arch in ("mlp", "lstm"):
+        m = training.train_pdp(arch, ds, ctx.out / "models" / f"pdp-{arch}", progress=ctx.progress, quick=ctx.quick)
+        data[arch] = m
+        for which in ("a", "G"):
+            pm = PAPER_PDP_MAE[(arch, which)]
+            mae = m["mae"][which]
+            rows.append([arch.upper(), which, pm[0], pm[1], mae["train"]["mae"], mae["test"]["mae"],
+                         mae["train"]["mae_norm"], mae["test"]["mae_norm"], pm[2], m["params"][which],
+                         m["epochs"][which], m["wall_s"][which]])
+    md = ("MAE of the predicted a and G against the exact model's, train split (the half used) and test split "
+          "(maneuver 5). *phys*: physical units (a: m/s^2 and rad/s^2; G: the entries of "
+          "d x_bar_ddot / d v, order 1e-6 to 1e-4). *norm*: each output column's error divided by that "
+          "column's standard deviation over the training split (a's X, Y, Z rows are constant and left out). "
+          "The paper gives no units or scaling for G: its 0.2 / 0.08 cannot be physical (all G entries are "
+          "below 2e-4), so the comparable figure for G is the normalised one; for a the physical one is.\n\n"
+          + table(["net", "item", "paper train", "paper test", "ours train (phys)", "ours test (phys)",
+                   "ours train (norm)", "ours test (norm)", "paper params", "our params", "epochs", "train s"],
+                  rows))
+    return Section("Plant dynamics predictors (paper Table 'Performance comparison')", md, data)
+
+
+def _flights(ctrl, challenges, seeds, duration, ctx, log_every=20):
+    trajs = [trajectory.maneuver(5)] * len(seeds)
+    res, wall = sim.simulate(ctrl, trajs, seeds, duration, challenges, log_every=log_every, progress=ctx.progress)
+    return res, wall
+
+
+def stage_neural_smc(ctx: Context) -> Section:
+    """Neural SMC on the test trajectory: baseline (exact plant) and challenged, both PDPs."""
+    from . import controllers
+    rows, data, figs = [], {}, []
+    challenged = Challenges.parse(None, all_on=True)
+    seeds = list(range(1, (4 if ctx.quick else N_SEEDS) + 1))
+    base_logs, ch_logs, labels = [], [], []
+    for name, mk in (("exact SMC", lambda: SMC()),
+                     ("MLP PDP", lambda: controllers.make("neural-smc", "mlp", ctx.out / "models" / "pdp-mlp")),
+                     ("LSTM PDP", lambda: controllers.make("neural-smc", "lstm", ctx.out / "models" / "pdp-lstm"))):
+        base, wall = _flights(mk(), Challenges(), [1], ctx.duration, ctx)
+        ch, wall_ch = _flights(mk(), challenged, seeds, ctx.duration, ctx)
+        tt = np.array([r.tt_mae for r in ch])
+        div = [r.seed for r in ch if r.diverged]
+        key = name.split()[0].lower()
+        paper = PAPER_SMC.get(key, (None, None, None))
+        rows.append([name, paper[0], base[0].tt_mae, paper[1], ch[0].tt_mae, float(np.median(tt)), float(tt.max()),
+                     f"{len(div)}/{len(seeds)}", paper[2], wall, 1e6 * wall / base[0].steps])
+        data[name] = {"baseline": base[0].summary(), "challenged": [r.summary() for r in ch],
+                      "baseline_wall_s": wall, "challenged_wall_s": wall_ch, "diverged_seeds": div}
+        base_logs.append(base[0].log)
+        ch_logs.append(ch[0].log)
+        labels.append(name)
+    f1 = plots.flight_figure(base_logs, labels, ctx.out / "neural_smc_baseline.png",
+                             "Baseline: exact plant, test trajectory (maneuver 5)")
+    f2 = plots.flight_figure(ch_logs, labels, ctx.out / "neural_smc_challenged.png",
+                             "Challenged plant, seed 1, test trajectory (maneuver 5)")
+    md = (f"Test trajectory (maneuver 5), {ctx.duration:g} s at 1 kHz. Baseline: the exact plant. Challenged: all "
+          f"four challenges; seed 1 as the paper's single run, and seeds 1-{seeds[-1]} for the spread. "
+          "*Run time*: wall-clock seconds of the baseline flight in this process (plant RK4 + controller + "
+          "logging, one flight, `tiltctl simulate` equivalent) and the cost per control step; the paper's "
+          "run time is for its own (unstated) simulation set-up, so only the MLP/LSTM ratio is comparable.\n\n"
+          + table(["controller", "paper baseline TT-MAE", "ours baseline", "paper challenged", "ours challenged seed 1",
+                   f"ours challenged median ({len(seeds)} seeds)", "ours worst", "diverged", "paper run time s",
+                   "our run time s", "us per step"], rows)
+          + f"\n\n![baseline]({f1.name})\n\n![challenged]({f2.name})\n")
+    return Section("Neural SMC (paper Table 'Comparison of performance and computation cost')", md, data)
+
+
+def stage_direct(ctx: Context) -> Section:
+    """The negative result: direct input-output networks, trained and flown on a training trajectory."""
+    from . import controllers, training
+    ds = ctx.results["_dataset"]
+    rows, data, logs, labels = [], {}, [], []
+    fly = 5.0 if ctx.quick else 30.0
+    for arch in ("mlp", "lstm", "transformer"):
+        out = ctx.out / "models" / f"direct-{arch}"
+        m = training.train_direct(arch, ds, out, progress=ctx.progress, quick=ctx.quick,
+                                  **({} if ctx.quick else {"max_epochs": 150}))
+        ctrl = controllers.make("direct", arch, out)
+        res, _ = sim.simulate(ctrl, [trajectory.maneuver(1)], [1], fly, log_every=10, progress=ctx.progress)
+        r = res[0]
+        p = PAPER_DIRECT[arch]
+        rows.append([arch, p[0], m["epochs"], p[1], m["params"], p[2], m["mae"]["train"]["mae"], p[3],
+                     m["mae"]["test"]["mae"], "diverged at %.2f s" % r.t_diverge if r.diverged else "no", r.tt_mae])
+        data[arch] = {"train": m, "flight": r.summary()}
+        logs.append(r.log)
+        labels.append(f"direct {arch}")
+    fig = plots.flight_figure(logs, labels, ctx.out / "direct_flights.png",
+                              "Direct input-output controllers on a training trajectory (maneuver 1)")
+    md = ("Networks from (x_bar, x_bar_d) to u = (w, beta), trained on the same data (all training samples), "
+          f"MAE over the 8 commands in their physical units (rad/s and rad mixed, as the paper's table). Then "
+          f"flown in closed loop on maneuver 1 (a training trajectory) for {fly:g} s on the nominal plant; a flight "
+          "diverges as defined in the README.\n\n"
+          + table(["net", "paper epochs", "our epochs", "paper params", "our params", "paper train MAE",
+                   "our train MAE", "paper test MAE", "our test MAE", "closed loop", "TT-MAE flown"], rows)
+          + f"\n\n![direct]({fig.name})\n")
+    return Section("The negative result: direct input-output control (paper section IV)", md, data)
+
+
+def stage_flight_logs(ctx: Context) -> Section:
+    """PDP trained from flight logs of a low-performance attitude-only controller."""
+    from . import controllers, dataset, flightlog, training
+    n, dur = (3, 20.0) if ctx.quick else (6, 120.0)
+    paths = flightlog.record(ctx.out / "logs", flights=n, duration=dur, progress=ctx.progress)
+    ds = flightlog.log_dataset({"train": paths[:-1], "validation": paths[-1:]}, ctx.results["_dataset"])
+    out = ctx.out / "models" / "pdp-lstm-logs"
+    m = training.train_pdp("lstm", ds, out, targets="structured", progress=ctx.progress, quick=ctx.quick,
+                           half_data=False)
+    challenged = Challenges.parse(None, all_on=True)
+    rows, logs = [], []
+    for label, ch in (("baseline", Challenges()), ("challenged seed 1", challenged)):
+        res, _ = _flights(controllers.make("neural-smc", "lstm", out), ch, [1], ctx.duration, ctx)
+        rows.append([label, res[0].tt_mae, "yes" if res[0].diverged else "no"])
+        logs.append(res[0].log)
+    fig = plots.flight_figure(logs, ["log-trained LSTM PDP, baseline", "log-trained LSTM PDP, challenged"],
+                              ctx.out / "log_trained.png", "Neural SMC with a PDP learned from flight logs only")
+    mae = m["mae"]
+    md = (f"{n} flights of {dur:g} s of the attitude-only controller (tiltctl/attitude.py: PD per axis through the "
+          "constant level-attitude allocation, with a multi-sine excitation) on random references, recorded as "
+          f"MAVLink .tlog files at 100 Hz ({', '.join(p.name for p in paths)}; messages in tiltctl/flightlog.py). "
+          "Training sees the logs only: states, commands, and accelerations estimated by central differences; "
+          "the loss is the structured x_bar_ddot = a_hat + G_hat v. The test split (maneuver 5 of the SMC data "
+          "set, with exact labels) is used only to evaluate.\n\n"
+          + table(["item", "test MAE (phys)", "test MAE (norm)"],
+                  [[k, mae[k]["test"]["mae"], mae[k]["test"].get("mae_norm")] for k in mae if "test" in mae[k]])
+          + "\n\nNeural SMC with the log-trained PDP on the test trajectory:\n\n"
+          + table(["plant", "TT-MAE", "diverged"], rows) + f"\n\n![log-trained]({fig.name})\n")
+    return Section("Training from flight logs (the paper's claim)", md, {"train": m, "flights": rows,
+                                                                         "logs": [str(p) for p in paths]})
+
+
+def stage_learned_plant(ctx: Context) -> Section:
+    """The learned model as a simulator: the same controller on the learned and on the true plant."""
+    from .learned_plant import LearnedPlant
+    from .modeldir import load_pdp
+    rows, data = [], {}
+    for arch in ("mlp", "lstm"):
+        net_a, net_g, _ = load_pdp(ctx.out / "models" / f"pdp-{arch}")
+        true, _ = _flights(SMC(), Challenges(), [1], ctx.duration, ctx, log_every=100)
+        learned, _ = sim.simulate(SMC(), [trajectory.maneuver(5)], [1], ctx.duration, log_every=100,
+                                  plant=LearnedPlant(net_a, net_g, Challenges(), [1]))
+        n = min(len(true[0].log["t"]), len(learned[0].log["t"]))
+        d = np.abs(true[0].log["x"][:n, :6] - learned[0].log["x"][:n, :6])
+        rows.append([arch.upper(), float(d[:, :3].mean()), float(d[:, :3].max()), float(np.degrees(d[:, 3:].mean())),
+                     float(np.degrees(d[:, 3:].max())), learned[0].tt_mae])
+        data[arch] = {"pos_mean_m": rows[-1][1], "pos_max_m": rows[-1][2], "att_mean_deg": rows[-1][3],
+                      "att_max_deg": rows[-1][4]}
+    md = ("`tiltctl simulate --plant learned --model DIR`: RK4 on x_bar_ddot = a_hat + G_hat v. The exact-model "
+          f"SMC flies the test trajectory ({ctx.duration:g} s) once on the true plant and once on the learned one; "
+          "the table gives how far the two flights' x_bar drift apart.\n\n"
+          + table(["PDP", "mean pos. drift m", "max pos. drift m", "mean att. drift deg", "max att. drift deg",
+                   "TT-MAE on learned plant"], rows))
+    return Section("The learned model as a simulator", md, data)
+
+
+STAGES = [stage_mil, stage_data, stage_train_pdp, stage_neural_smc, stage_direct, stage_flight_logs,
+          stage_learned_plant]
 
 
 def _write_atomic(path: Path, text: str) -> None:
@@ -106,6 +292,7 @@ def run(out: Path, quick: bool = False, progress: bool = True, stages=None) -> d
             failed.append(name)
             sec = Section(f"Stage '{name}' FAILED", f"```\n{traceback.format_exc()}\n```\n", {"error": str(exc)})
         sec.data["stage_wall_s"] = time.perf_counter() - t1
+        sec.markdown += f"\n*Stage wall time: {sec.data['stage_wall_s']:.0f} s.*\n"
         ctx.results[name] = sec.data
         sections.append(sec)
     wall = time.perf_counter() - t0
@@ -115,7 +302,8 @@ def run(out: Path, quick: bool = False, progress: bool = True, stages=None) -> d
     for sec in sections:
         md.append(f"## {sec.title}\n\n{sec.markdown}\n")
     _write_atomic(out / "report.md", "\n".join(md))
-    _write_atomic(out / "results.json", json.dumps(ctx.results, indent=1, default=_json_default))
+    public = {k: v for k, v in ctx.results.items() if not k.startswith("_")}
+    _write_atomic(out / "results.json", json.dumps(public, indent=1, default=_json_default))
     return {"report": str(out / "report.md"), "wall_s": wall, "stages": [s.__name__ for s in stages or STAGES],
             "failed": failed, "exit_status": 1 if failed else 0}
 

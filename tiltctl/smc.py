@@ -116,22 +116,27 @@ PACK = {"w": slice(0, 4), "beta": slice(4, 8), "s": slice(8, 14), "v": slice(14,
 N_PACK = 24
 
 
-@functools.lru_cache(maxsize=None)
-def packed_law_function(exact_layout: str | None = None) -> ca.Function:
+def packed_law_function(symbolic_affine=None) -> ca.Function:
     """The law with all outputs packed in one column (one conversion per call from Python).
-    With ``exact_layout`` a and G come from the symbolic nominal model inside the same function:
-    f(x[12], ref[18], gains[18], w_max, p[9]); otherwise f(x[12], ref[18], gains[18], w_max, a[6], G[6x8])."""
+    With ``symbolic_affine`` (x -> (a, G) as CasADi expressions) a and G are inlined:
+    f(x[12], ref[18], gains[18], w_max); otherwise f(x[12], ref[18], gains[18], w_max, a[6], G[6x8])."""
     x, ref = ca.SX.sym("x", 12), ca.SX.sym("ref", 18)
     gains, w_max = ca.SX.sym("gains", 18), ca.SX.sym("w_max")
-    if exact_layout is not None:
-        p = ca.SX.sym("p", model.NP)
-        a, g_mat = model.functions(exact_layout)["affine"](x, p)
-        extra = [p]
+    if symbolic_affine is not None:
+        a, g_mat = symbolic_affine(x)
+        extra = []
     else:
         a, g_mat = ca.SX.sym("a", 6), ca.SX.sym("G", 6, 8)
         extra = [a, g_mat]
     outs = law_expr(x[:6], x[6:], ref, a, g_mat, gains, w_max)
     return ca.Function("smc_packed", [x, ref, gains, w_max, *extra], [ca.vertcat(*outs)])
+
+
+@functools.lru_cache(maxsize=None)
+def exact_law_function(params: VehicleParams) -> ca.Function:
+    affine = model.functions(params.layout)["affine"]
+    pvec = ca.DM(params.vector())
+    return packed_law_function(lambda x: affine(x, pvec))
 
 
 class ExactSource:
@@ -143,6 +148,9 @@ class ExactSource:
         self.params = params
         self._fn = model.functions(params.layout)["affine"]
         self._maps = {}
+
+    def law(self) -> ca.Function:
+        return exact_law_function(self.params)
 
     def reset(self, batch: int = 1) -> None:
         pass
@@ -163,13 +171,18 @@ class SMC:
         self.gains = gains or Gains()
         self.params = params
         self._exact = isinstance(self.source, ExactSource)
-        self._law = packed_law_function(self.source.params.layout if self._exact else None)
+        # Sources that can be written as CasADi expressions are inlined into one compiled function.
+        if self._exact:
+            self._law, self._fused = self.source.law(), True
+        elif hasattr(self.source, "symbolic"):
+            self._law, self._fused = packed_law_function(self.source.symbolic), True
+        else:
+            self._law, self._fused = packed_law_function(None), False
         self._maps = {}
         self.safe_u = np.r_[[params.w_hover] * 4, [0.0] * 4]
         self._g_level = model.affine(np.zeros(12), params)[1]   # stand-in G for rejected rows
         # Constant inputs converted to CasADi once: numpy -> DM conversion dominates a call.
         self._consts = (ca.DM(self.gains.vector()), ca.DM(params.w_max))
-        self._pvec = ca.DM(self.source.params.vector()) if self._exact else None
 
     @property
     def name(self) -> str:
@@ -189,8 +202,8 @@ class SMC:
         else:
             xs, refs = np.where(valid[:, None], x, 0.0), np.where(valid[:, None], ref, 0.0)
         fn = self._maps.get(b) or self._maps.setdefault(b, self._law.map(b))
-        if self._exact:
-            out = fn(xs.T, refs.T, *self._consts, self._pvec)
+        if self._fused:
+            out = fn(xs.T, refs.T, *self._consts)
         else:
             a, g = self.source.affine(xs)
             valid &= np.isfinite(a).all(axis=1) & np.isfinite(g).all(axis=(1, 2))

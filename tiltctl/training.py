@@ -60,8 +60,9 @@ DIRECT_QUICK = dict(max_epochs=5, patience=5, plateau_patience=3)
 
 
 def set_threads(n: int | None = None) -> int:
-    """Use at most 2 intra-op threads (the target machine has 2 cores; the nets are tiny)."""
-    n = n or min(2, os.cpu_count() or 1)
+    """Intra-op threads for training (default 1: for these tiny nets a second thread only adds
+    synchronisation; on a busy 2-core machine 2 threads measured 10-20x slower than 1)."""
+    n = n or 1
     torch.set_num_threads(n)
     return n
 
@@ -160,7 +161,7 @@ def _fit(params, loss_fn, n_train: int, val_fn, state_fn, *, seed: int, lr: floa
             loss = loss_fn(idx)
             loss.backward()
             opt.step()
-            total += float(loss) * len(idx)
+            total += float(loss.detach()) * len(idx)
             count += len(idx)
         if train_mode:
             train_mode(False)

@@ -183,7 +183,7 @@ SECTIONS {
 """
 
 
-def build_arm_elf(out_dir: Path, sources, name: str, with_newlib: bool = False) -> Path:
+def build_arm_elf(out_dir: Path, sources, name: str, with_newlib: bool = False, opt: str = "-O2") -> Path:
     """Compile tilt_math.c + sources for the M4F (strict flags) and link a bare-metal ELF."""
     out_dir = Path(out_dir)
     (out_dir / "tilt_start.c").write_text(ARM_START_C)
@@ -195,7 +195,8 @@ def build_arm_elf(out_dir: Path, sources, name: str, with_newlib: bool = False) 
             # harness only: the vector table is not ISO C, and there may be no libc to call
             extra = ["-Wno-pedantic", "-ffreestanding", "-fno-tree-loop-distribute-patterns"]
         objs.append(toolchain.compile_arm_object(src, out_dir / f"{name}.{src.stem}.o",
-                                                 include_dirs=[toolchain.FIRMWARE], extra_flags=extra))
+                                                 include_dirs=[toolchain.FIRMWARE], extra_flags=extra,
+                                                 opt=opt))
     elf = out_dir / f"{name}.elf"
     libs = (["-specs=nano.specs", "-specs=nosys.specs", "-Wl,--start-group", "-lm", "-lc", "-lgcc",
              "-Wl,--end-group"] if with_newlib else ["-nostdlib", "-lgcc"])

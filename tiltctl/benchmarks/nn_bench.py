@@ -8,6 +8,10 @@ cost of the C does not depend on the weight values except through the tanh/sigmo
   over ``REPS`` calls on varying inputs drawn from the training distribution;
 * ``instr_self``: the same without the time inside tilt_tanhf/tilt_sigmoidf (the dense layers and
   the glue), so ``self_per_mac`` is the cost of the generated loops alone;
+* ``instr_in_activations``, ``instr_per_activation``: the part spent inside tilt_tanhf/tilt_sigmoidf;
+* ``arm_instr``: Cortex-M4F instructions per inference (qemu-system-arm -M mps2-an386 -icount
+  shift=7, SysTick ticks / 3.2, arm-none-eabi-gcc -O2 with the same flags), and
+  ``arm_bit_mismatches_vs_host``: outputs whose float32 bits differ from the host build's (expected 0);
 * ``ref_instr``: a straightforward reference C of the *same live computation* (plain j-outer,
   k-inner dot products on row-major weights, libm ``expf``/``tanhf``, the LSTM already reduced to
   its live gates), compiled with the same flags; ``ratio = ref_instr / instr``;
@@ -36,6 +40,7 @@ from tiltctl.nets import PDPLSTM, make_pdp
 NETS = (("mlp", "a"), ("mlp", "G"), ("lstm", "a"), ("lstm", "G"))
 REPS = 200
 N_ACC = 1000
+ARM_N = 200          # vectors run on the emulated Cortex-M4F (bit comparison + cost)
 SEED = 0
 
 
@@ -140,6 +145,75 @@ def _callgrind(exe: Path, fn: str, workdir: Path) -> tuple[int, int]:
     return total, self_ir
 
 
+# ---- Cortex-M4F (qemu-system-arm -M mps2-an386, -icount shift=7) --------------------------------
+# The bare-metal start-up, link script and QEMU runner are tiltctl.benchmarks.math_bench's.
+ARM_HARNESS_C = r"""
+#include <stdint.h>
+#include "tilt_nn_%(ident)s.h"
+void tilt_sh_put_hex(const uint32_t v);
+int tilt_bare_main(void);
+#define N_VEC %(n)du
+#define SYST_CSR (*(volatile uint32_t*)0xE000E010u)
+#define SYST_RVR (*(volatile uint32_t*)0xE000E014u)
+#define SYST_CVR (*(volatile uint32_t*)0xE000E018u)
+typedef union { float f; uint32_t u; } bits_t;
+static const float xin[N_VEC][%(U)s_IN] = %(xs)s;
+static const uint32_t expect[N_VEC][%(U)s_OUT] = %(bits)s;
+int tilt_bare_main(void)
+{
+    uint32_t bad = 0u;
+    uint32_t ticks = 0u;
+    uint32_t base;
+    uint32_t i, j, t0;
+    %(state_decl)s
+    SYST_RVR = 0xFFFFFFu;
+    SYST_CVR = 0u;
+    SYST_CSR = 5u; /* enable, processor clock, no interrupt */
+    t0 = SYST_CVR;
+    base = (t0 - SYST_CVR) & 0xFFFFFFu;  /* cost of the two reads */
+    for (i = 0u; i < N_VEC; ++i) {
+        float y[%(U)s_OUT];
+        SYST_CVR = 0u;
+        t0 = SYST_CVR;
+        %(call)s;
+        ticks += ((t0 - SYST_CVR) & 0xFFFFFFu) - base;
+        for (j = 0u; j < %(U)s_OUT; ++j) {
+            bits_t b;
+            b.f = y[j];
+            if (b.u != expect[i][j]) { ++bad; }
+        }
+    }
+    tilt_sh_put_hex(bad);
+    tilt_sh_put_hex(ticks);
+    return (bad == 0u) ? 0 : 1;
+}
+"""
+
+
+def arm_check(files: dict, name: str, xs: np.ndarray, expected: np.ndarray, workdir,
+              stateful: bool = False) -> dict:
+    """Run the generated net on the Cortex-M4F (QEMU) over ``xs``; compare every output's bit
+    pattern with ``expected`` (float32, e.g. the host build's outputs). Returns {"mismatches",
+    "instr_per_inference"} (instructions = SysTick ticks / 3.2 under -icount shift=7)."""
+    from tiltctl.benchmarks import math_bench
+    workdir = Path(workdir)
+    onnx_to_c.write_files(files, workdir)
+    ident = name.lower()
+    U = f"TILT_NN_{ident.upper()}"
+    bits = np.ascontiguousarray(expected, dtype=np.float32).view(np.uint32)
+    rows = ",\n".join("    {" + ", ".join(f"0x{v:08x}u" for v in row) + "}" for row in bits)
+    fn = f"tilt_nn_{ident}"
+    src = ARM_HARNESS_C % {
+        "ident": ident, "U": U, "n": xs.shape[0], "xs": c_array(xs), "bits": "{\n" + rows + "\n}",
+        "state_decl": (f"{fn}_state_t st; {fn}_reset(&st);" if stateful else ""),
+        "call": (f"{fn}_step(&st, xin[i], y)" if stateful else f"{fn}_run(xin[i], y)")}
+    (workdir / "nn_harness.c").write_text(src)
+    elf = math_bench.build_arm_elf(workdir, [workdir / "nn_harness.c", workdir / f"tilt_nn_{ident}.c"],
+                                   f"nn_{ident}")
+    words = math_bench.run_qemu(elf, icount=True).split()
+    return {"mismatches": int(words[0], 16), "instr_per_inference": int(words[1], 16) / 3.2 / xs.shape[0]}
+
+
 def run(reps: int = REPS, n_acc: int = N_ACC, workdir=None) -> dict:
     """Measure the four PDP nets; returns {net_name: figures} (see the module docstring)."""
     toolchain.require("valgrind")
@@ -169,6 +243,9 @@ def run(reps: int = REPS, n_acc: int = N_ACC, workdir=None) -> dict:
             (d / "ref.c").write_text(_reference_c(net, ident))
             (d / "refdrv.c").write_text(_driver(ref_fn, None, net.n_in, net.n_out, xs))
             ref_exe = toolchain.compile_host_exe([d / "refdrv.c", d / "ref.c"], d / "refbench")
+            arm_xs = acc_in[:ARM_N]
+            host_out = onnx_to_c.load_host_net(data, name, d / "lib2", files=files)(arm_xs)
+            arm = arm_check(files, name, arm_xs, host_out, d / "arm")
             tot, self_ir = _callgrind(exe, fn, d)
             rtot, _ = _callgrind(ref_exe, ref_fn, d)
             macs = man["macs"]
@@ -176,8 +253,12 @@ def run(reps: int = REPS, n_acc: int = N_ACC, workdir=None) -> dict:
                 "macs": macs, "activations": man["activations"],
                 "instr": tot / reps, "instr_self": self_ir / reps,
                 "instr_per_mac": tot / reps / macs, "self_per_mac": self_ir / reps / macs,
+                "instr_in_activations": (tot - self_ir) / reps,
+                "instr_per_activation": (tot - self_ir) / reps / max(1, man["activations"]),
                 "ref_instr": rtot / reps, "ratio": (rtot / reps) / (tot / reps),
                 "max_abs_err_ort_vs_torch": ort_vs_torch, "max_abs_err_c_vs_ort": c_vs_ort,
+                "arm_instr": arm["instr_per_inference"], "arm_instr_per_mac": arm["instr_per_inference"] / macs,
+                "arm_bit_mismatches_vs_host": arm["mismatches"], "arm_vectors": int(arm_xs.shape[0]),
                 "params_emitted": man["params_emitted"], "flash_weight_bytes": man["flash_weight_bytes"],
                 "ram_scratch_bytes": man["ram_scratch_bytes"],
             }
@@ -190,11 +271,14 @@ def run(reps: int = REPS, n_acc: int = N_ACC, workdir=None) -> dict:
 def main(argv=None) -> int:
     res = run()
     hdr = (f"{'net':8} {'MACs':>6} {'act':>4} {'instr':>8} {'/MAC':>5} {'self/MAC':>8} "
-           f"{'ref instr':>9} {'ratio':>5} {'ort-torch':>9} {'C-ort':>9}")
+           f"{'ref instr':>9} {'ratio':>5} {'M4 instr':>8} {'M4/MAC':>6} {'M4!=host':>8} "
+           f"{'ort-torch':>9} {'C-ort':>9}")
+    print("x86-64 host (callgrind) and Cortex-M4F (QEMU -icount) instructions per inference")
     print(hdr)
     for name, r in res.items():
         print(f"{name:8} {r['macs']:6d} {r['activations']:4d} {r['instr']:8.0f} {r['instr_per_mac']:5.2f} "
-              f"{r['self_per_mac']:8.2f} {r['ref_instr']:9.0f} {r['ratio']:5.2f} "
+              f"{r['self_per_mac']:8.2f} {r['ref_instr']:9.0f} {r['ratio']:5.2f} {r['arm_instr']:8.0f} "
+              f"{r['arm_instr_per_mac']:6.2f} {r['arm_bit_mismatches_vs_host']:8d} "
               f"{r['max_abs_err_ort_vs_torch']:9.2e} {r['max_abs_err_c_vs_ort']:9.2e}")
     print(json.dumps(res, indent=1, sort_keys=True))
     return 0

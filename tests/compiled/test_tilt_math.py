@@ -1,0 +1,520 @@
+"""firmware_c/tilt_math.c: accuracy, special values, symmetry, and bit-for-bit determinism.
+
+The C is built with the project's strict flags (codegen.toolchain) into pytest's tmp_path and called
+through ctypes. gcc, g++, clang, arm-none-eabi-gcc (+ binutils), qemu-system-arm and valgrind are
+required: a missing tool fails the tests loudly (ToolchainError), it never skips them.
+"""
+from __future__ import annotations
+
+import math
+import re
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from codegen import toolchain
+from tiltctl.benchmarks import math_bench
+
+SRC = toolchain.FIRMWARE / "tilt_math.c"
+HDR = toolchain.FIRMWARE / "tilt_math.h"
+NAN_BITS = 0x7FC00000
+LIBM_NAMES = re.compile(r"\b(expf?|tanhf?|atan2f?|sinf?|cosf?|sqrtf?|floorf?|roundf?|ldexpf?|"
+                        r"scalbnf?|frexpf?|fmodf?|powf?|logf?|__\w*_finite)\b")
+
+# Documented bounds (tilt_math.h), a little above the figures measured on the fixed-seed sweeps.
+ULP_BOUNDS = {
+    "expf": 1.0,
+    "tanhf": 1.5,
+    "sigmoidf": 2.5,
+    "sinf |x|<=1000": 1.5,
+    "cosf |x|<=1000": 1.5,
+    "sinf |x|<=6400": 1.5,
+    "cosf |x|<=6400": 1.5,
+    "sinf |x|<=2^17": 1.5,
+    "cosf |x|<=2^17": 1.5,
+    "atan2f": 2.5,
+    "sqrtf": 0.5,
+    "fourth_rootf": 1.0,
+}
+
+
+def f32(v: float) -> float:
+    return float(np.float32(v))
+
+
+def bits(v) -> int:
+    return int(np.asarray(v, dtype=np.float32).view(np.uint32))
+
+
+def from_bits(u: int) -> float:
+    return float(np.asarray(u, dtype=np.uint32).view(np.float32))
+
+
+@pytest.fixture(scope="module")
+def build_dir(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("tilt_math")
+
+
+@pytest.fixture(scope="module")
+def vlib(build_dir) -> math_bench.VectorLib:
+    return math_bench.VectorLib(math_bench.build_vector_lib(build_dir))
+
+
+@pytest.fixture(scope="module")
+def accuracy(vlib) -> dict:
+    return math_bench.accuracy_table(vlib)
+
+
+def one(vlib, name: str, *args: float) -> float:
+    return float(getattr(vlib.lib, name)(*args))
+
+
+def one_bits(vlib, name: str, *args: float) -> int:
+    return bits(one(vlib, name, *args))
+
+
+# ---- accuracy ---------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("name", sorted(ULP_BOUNDS))
+def test_accuracy_within_documented_ulp_bound(accuracy, name):
+    row = accuracy[name]
+    assert row["points"] >= 1_000_000
+    assert row["max_ulp"] <= ULP_BOUNDS[name], row
+
+
+def test_sweeps_cover_every_function(accuracy):
+    assert set(accuracy) == set(ULP_BOUNDS)
+
+
+def test_tanh_relative_accuracy_near_zero(vlib):
+    x = np.float32(2.0) ** -np.arange(1, 149, dtype=np.float32)
+    x = np.concatenate([x, x * np.float32(1.37)])
+    err = math_bench.ulp_error(vlib.call1("tilt_tanhf", x), np.tanh(x.astype(np.float64)))
+    assert err.max() <= 1.0
+
+
+def test_sin_exact_reduction_at_hardest_floats(vlib):
+    # 505.79642 is the float nearest a multiple of pi/2 up to 2^17: |sin| = 8.37e-9.
+    x = np.float32([505.79642, 1011.59283, 9.424778, 105032.87, 2023.1857, 3.1415927])
+    err = math_bench.ulp_error(vlib.call1("tilt_sinf", x), np.sin(x.astype(np.float64)))
+    assert err.max() <= 1.0, err
+
+
+# ---- special values ---------------------------------------------------------------------------
+
+INF = math.inf
+PI = f32(math.pi)
+PIO2 = f32(math.pi / 2)
+PIO4 = f32(math.pi / 4)
+TPIO4 = f32(3 * math.pi / 4)
+
+SPECIAL = [
+    ("tilt_expf", (0.0,), 1.0), ("tilt_expf", (-0.0,), 1.0), ("tilt_expf", (INF,), INF),
+    ("tilt_expf", (-INF,), 0.0), ("tilt_expf", (88.72283,), f32(math.exp(f32(88.72283)))),
+    ("tilt_expf", (88.72284,), INF), ("tilt_expf", (100.0,), INF), ("tilt_expf", (-104.0,), 0.0),
+    ("tilt_expf", (-103.0,), f32(math.exp(-103.0))), ("tilt_expf", (-87.5,), f32(math.exp(-87.5))),
+    ("tilt_expf", (1e-45,), 1.0), ("tilt_expf", (1.0,), f32(math.e)),
+    ("tilt_tanhf", (0.0,), 0.0), ("tilt_tanhf", (INF,), 1.0), ("tilt_tanhf", (-INF,), -1.0),
+    ("tilt_tanhf", (9.1,), 1.0), ("tilt_tanhf", (20.0,), 1.0), ("tilt_tanhf", (1e-45,), 1e-45),
+    ("tilt_tanhf", (-1e-40,), f32(-1e-40)),
+    ("tilt_sigmoidf", (0.0,), 0.5), ("tilt_sigmoidf", (-0.0,), 0.5), ("tilt_sigmoidf", (INF,), 1.0),
+    ("tilt_sigmoidf", (-INF,), 0.0), ("tilt_sigmoidf", (40.0,), 1.0),
+    ("tilt_sigmoidf", (-100.0,), f32(math.exp(-100.0))), ("tilt_sigmoidf", (-200.0,), 0.0),
+    ("tilt_sinf", (0.0,), 0.0), ("tilt_sinf", (1e-45,), 1e-45), ("tilt_cosf", (0.0,), 1.0),
+    ("tilt_cosf", (1e-45,), 1.0), ("tilt_sinf", (131072.0,), f32(math.sin(131072.0))),
+    ("tilt_sqrtf", (0.0,), 0.0), ("tilt_sqrtf", (INF,), INF), ("tilt_sqrtf", (4.0,), 2.0),
+    ("tilt_sqrtf", (1e-45,), f32(math.sqrt(from_bits(1)))),
+    ("tilt_fourth_rootf", (16.0,), 2.0), ("tilt_fourth_rootf", (INF,), INF),
+    ("tilt_fourth_rootf", (0.0,), 0.0),
+    # C99 Annex F atan2
+    ("tilt_atan2f", (0.0, 0.0), 0.0), ("tilt_atan2f", (-0.0, 0.0), -0.0),
+    ("tilt_atan2f", (0.0, -0.0), PI), ("tilt_atan2f", (-0.0, -0.0), -PI),
+    ("tilt_atan2f", (0.0, -1.0), PI), ("tilt_atan2f", (-0.0, -1.0), -PI),
+    ("tilt_atan2f", (0.0, 1.0), 0.0), ("tilt_atan2f", (-0.0, 1.0), -0.0),
+    ("tilt_atan2f", (1.0, 0.0), PIO2), ("tilt_atan2f", (1.0, -0.0), PIO2),
+    ("tilt_atan2f", (-1.0, 0.0), -PIO2), ("tilt_atan2f", (-1.0, -0.0), -PIO2),
+    ("tilt_atan2f", (1.0, -INF), PI), ("tilt_atan2f", (-1.0, -INF), -PI),
+    ("tilt_atan2f", (1.0, INF), 0.0), ("tilt_atan2f", (-1.0, INF), -0.0),
+    ("tilt_atan2f", (INF, 5.0), PIO2), ("tilt_atan2f", (-INF, -5.0), -PIO2),
+    ("tilt_atan2f", (INF, INF), PIO4), ("tilt_atan2f", (-INF, INF), -PIO4),
+    ("tilt_atan2f", (INF, -INF), TPIO4), ("tilt_atan2f", (-INF, -INF), -TPIO4),
+    ("tilt_atan2f", (1.0, 1.0), PIO4), ("tilt_atan2f", (1.0, -1.0), TPIO4),
+    ("tilt_atan2f", (3e38, 3e38), PIO4), ("tilt_atan2f", (1e-45, 1e-45), PIO4),
+    ("tilt_atan2f", (1e-45, -1e-45), TPIO4), ("tilt_atan2f", (1e-45, 1e38), 0.0),
+]
+
+
+@pytest.mark.parametrize("name,args,expected", SPECIAL)
+def test_special_value_bitwise(vlib, name, args, expected):
+    got = one_bits(vlib, name, *args)
+    assert got == bits(expected), f"{name}{args} = {from_bits(got)!r}, expected {expected!r}"
+
+
+NAN_INPUTS = [from_bits(u) for u in (0x7FC00000, 0xFFC00000, 0x7F800001, 0xFFBFFFFF, 0x7FC12345)]
+INVALID = [("tilt_sinf", (INF,)), ("tilt_sinf", (-INF,)), ("tilt_cosf", (INF,)),
+           ("tilt_sinf", (131073.0,)), ("tilt_cosf", (-2e5,)), ("tilt_sqrtf", (-1.0,)),
+           ("tilt_sqrtf", (-1e-45,)), ("tilt_sqrtf", (-INF,)), ("tilt_fourth_rootf", (-2.0,))]
+
+
+@pytest.mark.parametrize("name", math_bench.UNARY + ["tilt_atan2f"])
+def test_nan_inputs_give_the_canonical_nan(vlib, name):
+    for q in NAN_INPUTS:
+        if name == "tilt_atan2f":
+            results = [one_bits(vlib, name, q, 1.0), one_bits(vlib, name, 1.0, q),
+                       one_bits(vlib, name, q, q)]
+        else:
+            results = [one_bits(vlib, name, q)]
+        assert all(r == NAN_BITS for r in results), [hex(r) for r in results]
+
+
+@pytest.mark.parametrize("name,args", INVALID)
+def test_invalid_operations_give_the_canonical_nan(vlib, name, args):
+    assert one_bits(vlib, name, *args) == NAN_BITS
+
+
+def test_negative_zero_roots_keep_the_sign(vlib):
+    assert one_bits(vlib, "tilt_sqrtf", -0.0) == 0x80000000
+    assert one_bits(vlib, "tilt_fourth_rootf", -0.0) == 0x80000000
+
+
+# ---- shape: monotonicity, symmetry, ranges ------------------------------------------------------
+
+def _all_floats_between(lo: float, hi: float, step: int = 1) -> np.ndarray:
+    """Every `step`-th float in [lo, hi] in increasing order (lo < 0 < hi allowed)."""
+    def ordered(v):  # monotone map float -> int
+        u = int(np.float32(v).view(np.int32))
+        return u if u >= 0 else -(u & 0x7FFFFFFF)
+    k = np.arange(ordered(lo), ordered(hi) + 1, step, dtype=np.int64)
+    u = np.where(k >= 0, k, (-k) | 0x80000000).astype(np.uint32)
+    return u.view(np.float32)
+
+
+@pytest.mark.parametrize("name,lo,hi", [("tilt_tanhf", -12.0, 12.0), ("tilt_sigmoidf", -120.0, 40.0),
+                                        ("tilt_expf", -110.0, 90.0)])
+def test_monotone_non_decreasing(vlib, name, lo, hi):
+    dense = np.linspace(lo, hi, 2_000_001, dtype=np.float32)
+    ladder = _all_floats_between(lo, hi, step=251)  # covers the tiny and subnormal inputs too
+    for x in (dense, ladder):
+        y = vlib.call1(name, x)
+        assert np.all(y[1:] >= y[:-1]), name  # (not np.diff: inf - inf is NaN)
+
+
+def test_monotone_at_every_float_around_tanh_branch_points(vlib):
+    for c in (0.625, 9.1):
+        b = int(np.float32(c).view(np.uint32))
+        x = np.arange(b - 100_000, b + 100_000, dtype=np.uint32).view(np.float32)
+        y = vlib.call1("tilt_tanhf", x)
+        assert np.all(y[1:] >= y[:-1])
+
+
+def _symmetry_inputs() -> np.ndarray:
+    rng = np.random.default_rng(7)
+    u = rng.integers(0, 0x7F800000, 500_000, dtype=np.uint32)  # every finite positive float kind
+    return np.concatenate([u.view(np.float32), rng.uniform(0, 20, 500_000).astype(np.float32),
+                           np.float32([0.0, 0.625, 9.1, np.inf])])
+
+
+def test_tanh_is_odd_bitwise(vlib):
+    x = _symmetry_inputs()
+    assert np.array_equal(vlib.call1("tilt_tanhf", -x).view(np.uint32),
+                          (-vlib.call1("tilt_tanhf", x)).view(np.uint32))
+
+
+def test_sin_odd_cos_even_bitwise(vlib):
+    x = _symmetry_inputs()
+    x = x[x <= 131072.0]
+    assert np.array_equal(vlib.call1("tilt_sinf", -x).view(np.uint32),
+                          (-vlib.call1("tilt_sinf", x)).view(np.uint32))
+    assert np.array_equal(vlib.call1("tilt_cosf", -x).view(np.uint32),
+                          vlib.call1("tilt_cosf", x).view(np.uint32))
+
+
+def test_atan2_symmetries_bitwise(vlib):
+    rng = np.random.default_rng(8)
+    y = rng.standard_normal(200_000).astype(np.float32)
+    x = rng.standard_normal(200_000).astype(np.float32)
+    r = vlib.atan2(y, x)
+    assert np.array_equal(vlib.atan2(-y, x).view(np.uint32), (-r).view(np.uint32))
+
+
+def test_results_stay_in_range(vlib):
+    rng = np.random.default_rng(9)
+    x = rng.integers(0, 2**32, 1_000_000, dtype=np.uint64).astype(np.uint32).view(np.float32)
+    x = x[~np.isnan(x)]
+    t = vlib.call1("tilt_tanhf", x)
+    s = vlib.call1("tilt_sigmoidf", x)
+    assert np.all(np.abs(t) <= 1.0) and np.all((s >= 0.0) & (s <= 1.0))
+    xs = x[np.abs(x) <= 131072.0]
+    for fn in ("tilt_sinf", "tilt_cosf"):
+        assert np.all(np.abs(vlib.call1(fn, xs)) <= 1.0)
+    a = vlib.atan2(x, x[::-1].copy())
+    assert np.all(np.abs(a) <= np.float32(np.pi))
+    assert np.all(vlib.call1("tilt_expf", x) >= 0.0)
+
+
+# ---- the object code: no libm, no double, no FMA ---------------------------------------------------
+
+def _host_object(out: Path, opt: str, cc: str = toolchain.HOST_CC) -> Path:
+    toolchain.run_compiler([cc, opt, *toolchain.STRICT_WARNINGS, *toolchain.DETERMINISM,
+                            f"-I{toolchain.FIRMWARE}", "-c", str(SRC), "-o", str(out)])
+    return out
+
+
+def _undefined_symbols(nm: str, obj: Path) -> list[str]:
+    toolchain.require(nm)
+    out = subprocess.run([nm, "-u", str(obj)], capture_output=True, text=True, check=True).stdout
+    return [line.split()[-1] for line in out.splitlines() if line.strip()]
+
+
+@pytest.mark.parametrize("opt", ["-O0", "-O2", "-Os", "-O3"])
+def test_host_object_has_no_undefined_symbols(tmp_path, opt):
+    obj = _host_object(tmp_path / "tilt_math.o", opt)
+    assert _undefined_symbols("nm", obj) == []
+
+
+def test_host_sqrt_is_one_instruction(tmp_path):
+    obj = _host_object(tmp_path / "tilt_math.o", "-O2")
+    toolchain.require("objdump")
+    dis = subprocess.run(["objdump", "-d", str(obj)], capture_output=True, text=True, check=True).stdout
+    assert "call" not in dis  # nothing is called from any tilt_ function
+    for fn, n_sqrt in (("tilt_sqrtf", 1), ("tilt_fourth_rootf", 2)):
+        body = dis.split(f"<{fn}>:")[1].split("\n\n")[0]
+        assert body.count("sqrtss") == n_sqrt, body
+    assert "cvtss2sd" not in dis and "sd " not in dis  # no double arithmetic on the host either
+
+
+def test_clang_builds_it_too(tmp_path):
+    obj = _host_object(tmp_path / "tilt_math_clang.o", "-O2", cc="clang")
+    assert _undefined_symbols("nm", obj) == []
+
+
+@pytest.fixture(scope="module")
+def arm_object(build_dir) -> Path:
+    return toolchain.compile_arm_object(SRC, build_dir / "tilt_math_arm.o",
+                                        include_dirs=[toolchain.FIRMWARE])
+
+
+def test_arm_object_has_no_undefined_symbols(arm_object):
+    undefined = _undefined_symbols("arm-none-eabi-nm", arm_object)
+    assert undefined == [], undefined
+    assert not any(LIBM_NAMES.search(s) for s in undefined)
+
+
+def test_arm_disassembly_is_single_precision_without_fma(arm_object):
+    toolchain.require("arm-none-eabi-objdump")
+    dis = subprocess.run(["arm-none-eabi-objdump", "-d", str(arm_object)], capture_output=True,
+                         text=True, check=True).stdout
+    assert ".f64" not in dis
+    cond = r"(?:eq|ne|cs|cc|mi|pl|vs|vc|hi|ls|ge|lt|gt|le)?"
+    assert not re.search(rf"\bv(?:fma|fms|fnma|fnms|mla|mls|nmla|nmls){cond}\.", dis)
+    assert re.search(rf"\bvsqrt{cond}\.f32\b", dis)
+    assert not re.search(r"\bbl\b", dis)  # no calls at all: everything is inline or in-file
+    assert "__aeabi" not in dis
+
+
+def test_header_is_self_contained_in_c99_c11_and_cpp(tmp_path):
+    src = tmp_path / "hdr.c"
+    src.write_text('#include "tilt_math.h"\n'
+                   "int tilt_hdr_probe(void);\n"
+                   "int tilt_hdr_probe(void) { return tilt_isfinitef(tilt_clampf(2.0f, 0.0f, 1.0f)) ? 0 : 1; }\n")
+    for std in ("-std=c99", "-std=c11"):
+        flags = [f for f in toolchain.STRICT_WARNINGS if not f.startswith("-std=")]
+        toolchain.run_compiler([toolchain.HOST_CC, std, *flags, f"-I{toolchain.FIRMWARE}", "-c",
+                                str(src), "-o", str(tmp_path / "hdr.o")])
+    toolchain.run_compiler(["g++", "-x", "c++", "-std=c++11", "-Wall", "-Wextra", "-Werror", "-pedantic",
+                            f"-I{toolchain.FIRMWARE}", "-c", str(src), "-o", str(tmp_path / "hdr_cpp.o")])
+
+
+def test_source_refuses_fast_math(tmp_path):
+    with pytest.raises(toolchain.ToolchainError, match="fast-math"):
+        toolchain.run_compiler([toolchain.HOST_CC, "-O2", "-ffast-math", f"-I{toolchain.FIRMWARE}",
+                                "-c", str(SRC), "-o", str(tmp_path / "x.o")])
+
+
+# ---- bit-for-bit: x86-64 gcc == x86-64 clang == Cortex-M4F under QEMU -------------------------------
+
+# Inputs come from integer bit patterns only (no float arithmetic in the harness), so both targets
+# see the same inputs; each function's output bits are folded into an FNV-1a hash.
+XCHECK_C = r"""
+#include <stdint.h>
+#include "tilt_math.h"
+#define XCHECK_N 60000u
+static uint32_t xs_state = 0x9E3779B9u;
+static uint32_t xs_next(void)
+{
+    xs_state ^= xs_state << 13; xs_state ^= xs_state >> 17; xs_state ^= xs_state << 5;
+    return xs_state;
+}
+/* random sign, exponent in [e_lo, e_hi], random mantissa; mode 0 draws any bit pattern */
+static float draw(const uint32_t mode, const uint32_t e_lo, const uint32_t e_hi)
+{
+    const uint32_t r = xs_next();
+    if (mode == 0u) { return tilt_bits_to_float(r); }
+    return tilt_bits_to_float((r & 0x807FFFFFu) | ((e_lo + (xs_next() % (e_hi - e_lo + 1u))) << 23));
+}
+static uint32_t fnv(uint32_t h, const float v)
+{
+    const uint32_t u = tilt_float_to_bits(v);
+    uint32_t k;
+    for (k = 0u; k < 4u; ++k) { h = (h ^ ((u >> (8u * k)) & 0xFFu)) * 16777619u; }
+    return h;
+}
+void tilt_xcheck(uint32_t* const h);
+void tilt_xcheck(uint32_t* const h)
+{
+    static const uint32_t specials[] = {0x00000000u, 0x80000000u, 0x7F800000u, 0xFF800000u,
+        0x7FC00000u, 0xFFC00000u, 0x7F800001u, 0x00000001u, 0x807FFFFFu, 0x00800000u,
+        0x7F7FFFFFu, 0xFF7FFFFFu, 0x42B17218u, 0x42B17217u, 0xC2CFF1B5u, 0x3F200000u,
+        0x41119999u, 0x48000000u, 0x48000001u, 0x43FCE5F1u};
+    uint32_t i;
+    uint32_t k;
+    for (k = 0u; k < 9u; ++k) { h[k] = 2166136261u; }
+    for (i = 0u; i < XCHECK_N + 20u; ++i) {
+        const uint32_t mode = i % 4u;
+        float a;
+        float b;
+        if (i >= XCHECK_N) {
+            a = tilt_bits_to_float(specials[i - XCHECK_N]);
+            b = tilt_bits_to_float(specials[(i * 7u) % 20u]);
+        } else if (mode == 3u) {
+            a = draw(3u, 127u + 7u, 127u + 17u); /* sin/cos far range, 128 .. 2^17 */
+            b = draw(3u, 1u, 254u);
+        } else {
+            a = draw(mode, 127u - 24u, 127u + 7u); /* 6e-8 .. 256 */
+            b = draw(mode, 127u - 24u, 127u + 7u);
+        }
+        h[0] = fnv(h[0], tilt_expf(a));
+        h[1] = fnv(h[1], tilt_tanhf(a));
+        h[2] = fnv(h[2], tilt_sigmoidf(a));
+        h[3] = fnv(h[3], tilt_sinf(a));
+        h[4] = fnv(h[4], tilt_cosf(a));
+        h[5] = fnv(h[5], tilt_atan2f(a, b));
+        h[6] = fnv(h[6], tilt_sqrtf(a));
+        h[7] = fnv(h[7], tilt_fourth_rootf(a));
+        h[8] = fnv(h[8], tilt_expf(-a) + tilt_tanhf(b) * tilt_sinf(a)); /* composed */
+    }
+}
+"""
+
+HOST_MAIN_C = r"""
+#include <stdint.h>
+#include <stdio.h>
+void tilt_xcheck(uint32_t* const h);
+int main(void)
+{
+    uint32_t h[9];
+    unsigned k;
+    tilt_xcheck(h);
+    for (k = 0u; k < 9u; ++k) { (void)printf("%08lx\n", (unsigned long)h[k]); }
+    return 0;
+}
+"""
+
+ARM_MAIN_C = r"""
+#include <stdint.h>
+void tilt_xcheck(uint32_t* const h);
+void tilt_sh_put_hex(const uint32_t v);
+int tilt_bare_main(void);
+int tilt_bare_main(void)
+{
+    uint32_t h[9];
+    uint32_t k;
+    tilt_xcheck(h);
+    for (k = 0u; k < 9u; ++k) { tilt_sh_put_hex(h[k]); }
+    return 0;
+}
+"""
+
+
+def _host_hashes(tmp_path: Path, cc: str, opt: str = "-O2", flags=tuple(toolchain.DETERMINISM)) -> list[str]:
+    (tmp_path / "xcheck.c").write_text(XCHECK_C)
+    (tmp_path / "host_main.c").write_text(HOST_MAIN_C)
+    exe = tmp_path / f"xcheck_{cc}{opt}{abs(hash(tuple(flags)))}"
+    toolchain.run_compiler([cc, opt, *toolchain.STRICT_WARNINGS, *flags,
+                            f"-I{toolchain.FIRMWARE}", str(SRC), str(tmp_path / "xcheck.c"),
+                            str(tmp_path / "host_main.c"), "-o", str(exe)])
+    out = subprocess.run([str(exe)], capture_output=True, text=True, check=True, timeout=60).stdout
+    return out.split()
+
+
+def _arm_hashes(tmp_path: Path, opt: str = "-O2") -> list[str]:
+    (tmp_path / "xcheck.c").write_text(XCHECK_C)
+    (tmp_path / "arm_main.c").write_text(ARM_MAIN_C)
+    elf = math_bench.build_arm_elf(tmp_path, [tmp_path / "xcheck.c", tmp_path / "arm_main.c"],
+                                   f"xcheck{opt}", opt=opt)
+    return math_bench.run_qemu(elf).split()
+
+
+def _host_has_fma() -> bool:
+    return " fma " in f" {Path('/proc/cpuinfo').read_text().replace(chr(10), ' ')} "
+
+
+def test_bit_identical_on_gcc_clang_and_cortex_m4f(tmp_path):
+    names = ["expf", "tanhf", "sigmoidf", "sinf", "cosf", "atan2f", "sqrtf", "fourth_rootf", "composed"]
+    gcc = dict(zip(names, _host_hashes(tmp_path, "gcc")))
+    assert len(gcc) == len(names)
+    others = {f"gcc {opt}": _host_hashes(tmp_path, "gcc", opt) for opt in ("-O0", "-O3")}
+    others["clang -O2"] = _host_hashes(tmp_path, "clang")
+    if _host_has_fma():
+        native = [*toolchain.DETERMINISM, "-march=native"]
+        others["gcc -O3 -march=native"] = _host_hashes(tmp_path, "gcc", "-O3", native)
+        others["clang -O3 -march=native"] = _host_hashes(tmp_path, "clang", "-O3", native)
+        # clang contracts by default: the pragma in tilt_math.c must stop it even without the flag
+        others["clang -O3 -march=native, no -ffp-contract"] = _host_hashes(
+            tmp_path, "clang", "-O3", ["-fno-math-errno", "-march=native"])
+    others.update({f"cortex-m4f {opt}": _arm_hashes(tmp_path, opt) for opt in ("-O2", "-Os", "-O0")})
+    for build, hashes in others.items():
+        assert dict(zip(names, hashes)) == gcc, build
+
+
+def test_same_bits_under_asan_and_ubsan(tmp_path):
+    (tmp_path / "xcheck.c").write_text(XCHECK_C)
+    (tmp_path / "host_main.c").write_text(HOST_MAIN_C)
+    exe = tmp_path / "xcheck_san"
+    toolchain.run_compiler([toolchain.HOST_CC, "-O1", "-g", "-fsanitize=address,undefined",
+                            "-fno-sanitize-recover=all", *toolchain.STRICT_WARNINGS, *toolchain.DETERMINISM,
+                            f"-I{toolchain.FIRMWARE}", str(SRC), str(tmp_path / "xcheck.c"),
+                            str(tmp_path / "host_main.c"), "-o", str(exe)])
+    san = subprocess.run([str(exe)], capture_output=True, text=True, check=True, timeout=120).stdout.split()
+    assert san == _host_hashes(tmp_path, "gcc")
+
+
+# ---- cost: tens of instructions per call -------------------------------------------------------
+
+COST_BOUNDS = {"tilt_expf": 50, "tilt_tanhf": 65, "tilt_sigmoidf": 70, "tilt_sinf": 60, "tilt_cosf": 60,
+               "tilt_atan2f": 80, "tilt_sqrtf": 6, "tilt_fourth_rootf": 6}
+
+
+def test_cortex_m4f_instructions_per_call(tmp_path):
+    # Deterministic: QEMU -icount counts guest instructions exactly.
+    table = math_bench.arm_cost_table(tmp_path)
+    for name, bound in COST_BOUNDS.items():
+        assert table[name]["tilt"] <= bound, (name, table[name])
+    for name in ("tilt_expf", "tilt_tanhf", "tilt_sinf", "tilt_atan2f"):
+        assert table[name]["ratio"] < 1.0, (name, table[name])  # cheaper than newlib
+
+
+def test_host_instructions_per_call(tmp_path):
+    exe = math_bench.build_driver(tmp_path)
+    base = math_bench.callgrind_instructions(exe, "identity", tmp_path) / math_bench.N_CALLS
+    for name, bound in COST_BOUNDS.items():
+        per_call = math_bench.callgrind_instructions(exe, name, tmp_path) / math_bench.N_CALLS - base
+        assert per_call <= bound, (name, per_call)
+
+
+# Output-bit fingerprint of each revision (XCHECK_C hashes). If this fails, a result changed:
+# bump TILT_MATH_REVISION in tilt_math.h and record the new hashes here (the old ones stay).
+GOLDEN_HASHES = {
+    2: ["82dc5e7f", "be3a4db1", "a26cbc90", "87cf479b", "aaf12b95", "6d4b93ef", "dda4275e",
+        "0f406a21", "5bb8f1ee"],
+}
+
+
+def test_results_match_the_recorded_revision(tmp_path):
+    m = re.search(r"#define TILT_MATH_REVISION (\d+)", HDR.read_text())
+    assert m is not None
+    revision = int(m.group(1))
+    assert revision in GOLDEN_HASHES, f"record the hashes of revision {revision}"
+    assert _host_hashes(tmp_path, "gcc") == GOLDEN_HASHES[revision]
