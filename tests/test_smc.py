@@ -120,3 +120,22 @@ def test_compiled_loop_matches_the_plain_python_reference():
     x_plain, _ = plain_loop.run_loop(traj, 500, Gains())
     res, _ = sim.simulate(SMC(), [traj], [1], 0.501, log_every=500)
     np.testing.assert_allclose(res[0].log["x"][-1], x_plain, atol=1e-12)
+
+
+class _NanSymbolicSource:
+    """A source whose (inlined) model output is NaN: rejected, as the C glue does."""
+    name, params = "nan", NOMINAL
+
+    def reset(self, batch=1):
+        pass
+
+    def symbolic(self, x):
+        import casadi as ca
+        a, g = model.functions()["affine"](x, ca.DM(NOMINAL.vector()))
+        return a + ca.DM([np.nan, 0, 0, 0, 0, 0]), g
+
+
+def test_non_finite_inlined_model_is_rejected():
+    u, status, _ = SMC(source=_NanSymbolicSource()).command(np.zeros((1, 12)), np.zeros((1, 18)))
+    assert status[0] == STATUS_REJECTED
+    np.testing.assert_allclose(u[0, :4], NOMINAL.w_hover)

@@ -152,6 +152,29 @@ def cmd_train(args) -> dict:
     return result
 
 
+def cmd_export(args) -> dict:
+    from codegen.cli import export
+    if not args.exact and not args.model:
+        raise CliError("--model DIR is required (a trained PDP model directory), or --exact for the "
+                       "exact-model controller")
+    name = "exact" if args.exact else Path(args.model).resolve().name
+    out = Path(args.out) if args.out else Path("build/gen") / name
+    man = export(None if args.exact else args.model, out, exact=args.exact)
+    if not args.json:
+        print(f"wrote {len(man['written'])} files to {out}")
+        for k in ("flash_const_bytes", "ram_bytes"):
+            if k in man:
+                print(f"  {k}: {man[k]}")
+    return {"out": str(out), "manifest": man, "onnx": [f for f in man["written"] if f.endswith(".onnx")],
+            "c_sources": [f for f in man["written"] if f.endswith((".c", ".h"))]}
+
+
+def cmd_hil(args) -> dict:
+    from . import hil_run
+    traj, ch = flight_setup(args)
+    return hil_run.run(args, traj, ch)
+
+
 def cmd_reproduce(args) -> dict:
     from . import reproduce
     return reproduce.run(Path(args.out), quick=args.quick, progress=not args.no_progress)
@@ -213,6 +236,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_seed, default=0, help="training seed (default 0)")
     p.add_argument("--max-epochs", type=int, metavar="N", help="epoch limit (default: the training defaults)")
     p.add_argument("--quick", action="store_true", help="a few epochs (for tests)")
+
+    p = add("export", cmd_export, "generate the controller C (nets through ONNX, SMC law through CasADi)",
+            "Export a trained PDP model as one fixed-size, allocation-free float32 C controller: the nets "
+            "through ONNX (files kept beside the C), the SMC law through CasADi's code generator, the glue "
+            "behind tilt_ctl_step (firmware_c/tilt_ctl_api.h) and manifest.json (sizes, MACs, error bounds, "
+            "hashes). Files are written read-only; regenerating gives identical bytes.")
+    p.add_argument("--model", metavar="DIR", help="trained PDP model directory")
+    p.add_argument("--exact", action="store_true", help="the exact-model controller instead (no networks)")
+    p.add_argument("--out", metavar="DIR", help="output directory (default build/gen/<model name>)")
+
+    p = add("hil", cmd_hil, "run the controller C in the loop against the Python plant",
+            "sil: the C compiled for the host and called in-process (compared with the Python design, MIL); "
+            "host: the firmware as a host process over a pty; m4f: the firmware on QEMU's Cortex-M4F over its "
+            "UART (-icount: exact instruction counts). host and m4f are compared bit for bit with SIL.")
+    p.add_argument("--target", choices=("sil", "host", "m4f"), default="sil", help="the level (default sil)")
+    p.add_argument("--model", metavar="DIR", help="trained PDP model directory (default build/models/pdp-lstm)")
+    p.add_argument("--exact", action="store_true", help="fly the exact-model controller C (no networks)")
+    p.add_argument("--gen", metavar="DIR", help="use an already exported controller directory")
+    p.add_argument("--port", metavar="DEV", help="a real board's serial port instead of the emulator")
+    p.add_argument("--baud", type=int, default=921600, help="serial baud rate with --port (default 921600)")
+    p.add_argument("--tlog", metavar="FILE", help="record the link as a .tlog (default build/hil/<target>.tlog)")
+    add_flight_args(p, duration=20.0)
 
     p = add("reproduce", cmd_reproduce, "the main job: the whole pipeline on its defaults, one report",
             "Run every stage on its defaults and write a Markdown report with figures and the paper's "

@@ -112,8 +112,8 @@ def law_function() -> ca.Function:
 
 
 PACK = {"w": slice(0, 4), "beta": slice(4, 8), "s": slice(8, 14), "v": slice(14, 22),
-        "pivot": 22, "saturated": 23}
-N_PACK = 24
+        "pivot": 22, "saturated": 23, "a": slice(24, 30), "G": slice(30, 78)}   # G column-major
+N_PACK = 78
 
 
 def packed_law_function(symbolic_affine=None) -> ca.Function:
@@ -129,7 +129,9 @@ def packed_law_function(symbolic_affine=None) -> ca.Function:
         a, g_mat = ca.SX.sym("a", 6), ca.SX.sym("G", 6, 8)
         extra = [a, g_mat]
     outs = law_expr(x[:6], x[6:], ref, a, g_mat, gains, w_max)
-    return ca.Function("smc_packed", [x, ref, gains, w_max, *extra], [ca.vertcat(*outs)])
+    # a and G go out too, so the caller can reject a non-finite model output before trusting the law.
+    return ca.Function("smc_packed", [x, ref, gains, w_max, *extra],
+                       [ca.vertcat(*outs, a, ca.vec(g_mat))])
 
 
 @functools.lru_cache(maxsize=None)
@@ -213,6 +215,8 @@ class SMC:
             g_cols = g.transpose(1, 0, 2).reshape(6, 8 * b)
             out = fn(xs.T, refs.T, *self._consts, a.T, g_cols)
         out = np.asarray(out).T
+        if self._fused:
+            valid &= np.isfinite(out[:, PACK["a"]]).all(axis=1) & np.isfinite(out[:, PACK["G"]]).all(axis=1)
         u = out[:, 0:8].copy()
         s = out[:, PACK["s"]].copy()
         status = np.where(out[:, PACK["saturated"]] > 0, STATUS_SATURATED, STATUS_OK).astype(np.int32)

@@ -49,11 +49,12 @@ from .nets import A_INPUTS, G_INPUTS, ARCHS, count_params, make_pdp
 SPLITS = ("train", "validation", "test")
 CONST_REL = 1e-8        # a label column with std <= CONST_REL * (largest column std) is "constant"
 
-# Defaults, chosen by timing on 2 cores (see the report in the module docs of the tests): both PDPs of
+# Defaults, chosen by timing on the 2-core machine (1 thread, batch 256): both PDPs of
 # one arch on the paper's data size (4000 training samples after halving) take well under a few minutes.
-PDP_DEFAULTS = dict(lr=3e-3, lr_min=1e-5, batch_size=64, max_epochs=1500, patience=120,
-                    plateau_patience=25, plateau_factor=0.5, weight_decay=0.0, window=16)
-PDP_QUICK = dict(max_epochs=40, patience=40, plateau_patience=10)
+PDP_DEFAULTS = dict(lr=None, lr_min=1e-5, batch_size=256, max_epochs=2000, patience=200,
+                    plateau_patience=30, plateau_factor=0.5, weight_decay=0.0, window=16)
+PDP_LR = {"mlp": 5e-3, "lstm": 1e-2}          # lr=None: the per-arch default
+PDP_QUICK = dict(max_epochs=60, patience=60, plateau_patience=10)
 DIRECT_DEFAULTS = dict(lr=1e-3, lr_min=1e-5, batch_size=128, max_epochs=300, patience=40,
                        plateau_patience=15, plateau_factor=0.5, kernel_l2=1e-5)
 DIRECT_QUICK = dict(max_epochs=5, patience=5, plateau_patience=3)
@@ -282,6 +283,8 @@ def train_pdp(arch: str, dataset, out_dir=None, *, seed: int = 0, targets: str =
         cfg["max_epochs"] = int(max_epochs)
     if patience is not None:
         cfg["patience"] = int(patience)
+    if cfg["lr"] is None:
+        cfg["lr"] = PDP_LR[arch]
     nthreads = set_threads(threads)
     fields = REQUIRED[targets]
     raw = {s: _split(dataset, s, fields) for s in SPLITS}

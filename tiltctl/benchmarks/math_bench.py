@@ -407,17 +407,20 @@ def accuracy_sweeps(n: int = 1_000_000, seed: int = 20261214) -> dict:
 
 
 def accuracy_table(lib: VectorLib, n: int = 1_000_000) -> dict:
-    """name -> {points, max_ulp, max_abs, worst_input}."""
+    """name -> {points, max_ulp, max_abs, max_rel, worst_input} (rel over nonzero references)."""
     table = {}
     for name, (fn, args, ref) in accuracy_sweeps(n).items():
         y = lib.atan2(*args) if fn == "tilt_atan2f" else lib.call1(fn, args[0])
         err = ulp_error(y, ref)
         i = int(np.argmax(err))
         finite = np.isfinite(ref) & np.isfinite(y)
+        diff = np.abs(y[finite].astype(np.float64) - ref[finite])
+        nonzero = ref[finite] != 0.0
         table[name] = {
             "points": int(ref.size),
             "max_ulp": float(err[i]),
-            "max_abs": float(np.max(np.abs(y[finite].astype(np.float64) - ref[finite]))),
+            "max_abs": float(np.max(diff)),
+            "max_rel": float(np.max(diff[nonzero] / np.abs(ref[finite][nonzero]))),
             "worst_input": tuple(float(a[i]) for a in args),
         }
     return table
@@ -485,10 +488,11 @@ def main() -> None:
         print(f"{name:20s} {row['tilt']:8.1f} {ref:>8s} {ratio:>7s}")
     print()
     print("Accuracy vs float64 numpy (max over the sweep)")
-    print(f"{'function':20s} {'points':>9s} {'max ulp':>8s} {'max abs':>10s}  worst input")
+    print(f"{'function':20s} {'points':>9s} {'max ulp':>8s} {'max abs':>10s} {'max rel':>10s}  worst-ulp input")
     for name, row in res["accuracy"].items():
         worst = ", ".join(f"{v:.9g}" for v in row["worst_input"])
-        print(f"{name:20s} {row['points']:9d} {row['max_ulp']:8.3f} {row['max_abs']:10.3e}  {worst}")
+        print(f"{name:20s} {row['points']:9d} {row['max_ulp']:8.3f} {row['max_abs']:10.3e} "
+              f"{row['max_rel']:10.3e}  {worst}")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,54 @@
+"""The Python plant as the harness's counterpart: ``plant_step(k, out) -> (x, x_dot)``.
+
+The plant (float64, with its challenges) integrates step k under the command the target sent for
+step k, and the measurement sent back is the float32 rounding of the true x_bar and x_bar_dot (a
+sensor with float32 resolution).  Two runs of the same scenario are bit-for-bit identical as long as
+the commands are: the plant is deterministic given the seed.  The true states are recorded so the
+tracking error can be computed as in model-in-the-loop (tiltctl.sim's TT-MAE and divergence rules).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from tiltctl import model, sim
+from tiltctl.params import NOMINAL
+from tiltctl.plant import Challenges, Plant
+from tiltctl.trajectory import Sinusoid
+
+
+def traj_dict(traj: Sinusoid) -> dict:
+    amp, nu, ph, off = traj.arrays()
+    return {"amplitude": amp, "frequency": nu, "phase": ph, "offset": off}
+
+
+class PlantLink:
+    def __init__(self, traj: Sinusoid, challenges: Challenges = Challenges(), seed: int = 1,
+                 dt: float = 1e-3, substeps: int = 4):
+        self.traj, self.dt = traj, dt
+        self.plant = Plant(challenges, [seed], NOMINAL, dt, substeps)
+        self.plant.reset()
+        self.states = [self.plant.x[0].copy()]
+
+    def measurement(self):
+        x = self.plant.x[0]
+        return x[:6].astype(np.float32), x[6:].astype(np.float32)
+
+    def __call__(self, k: int, out) -> tuple:
+        u = np.concatenate([np.asarray(out.w, np.float64), np.asarray(out.beta, np.float64)])
+        self.plant.step(u[None], k * self.dt)
+        self.states.append(self.plant.x[0].copy())
+        return self.measurement()
+
+    def metrics(self) -> dict:
+        """TT-MAE over the steps flown (states x_0 .. x_{n-1}), with the MIL divergence rules."""
+        xs = np.array(self.states[:-1])
+        t = np.arange(len(xs)) * self.dt
+        ref = self.traj.evaluate(t)
+        err = np.abs(xs[:, :6] - ref[:, :6])
+        with np.errstate(invalid="ignore"):
+            bad = (~np.isfinite(xs).all(axis=1) | (err[:, :3] > sim.DIVERGE_POS).any(axis=1)
+                   | (err[:, 3:5] > sim.DIVERGE_ANGLE).any(axis=1) | (np.abs(xs[:, 4]) > model.THETA_ENVELOPE))
+        n = int(np.argmax(bad)) if bad.any() else len(xs)
+        e = err[:max(n, 1)]
+        return {"tt_mae": float(e.mean()), "tt_mae_axes": [float(v) for v in e.mean(axis=0)],
+                "diverged": bool(bad.any()), "t_diverge": float(t[n]) if bad.any() else None}

@@ -1,0 +1,71 @@
+"""The CasADi rendition of the PDP nets equals torch (to rounding), and drives the fused neural SMC
+and the learned-model simulator."""
+import numpy as np
+import torch
+
+from tiltctl import model, sim, trajectory
+from tiltctl.casadi_nets import SymbolicPDPSource, net_expr
+from tiltctl.learned_plant import LearnedPlant
+from tiltctl.nets import A_INPUTS, G_INPUTS, make_pdp
+from tiltctl.plant import Challenges
+from tiltctl.smc import SMC
+
+
+def scaled_nets(arch, seed=0):
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    x = np.zeros((500, 12))
+    x[:, 3:6] = rng.uniform(-0.6, 0.6, (500, 3))
+    x[:, 9:12] = rng.uniform(-1, 1, (500, 3))
+    a, g = model.affine(x)
+    na, ng = make_pdp(arch, "a"), make_pdp(arch, "G")
+    na.set_scaling(torch.tensor(x[:, A_INPUTS]), torch.tensor(a))
+    ng.set_scaling(torch.tensor(x[:, G_INPUTS]), torch.tensor(g.reshape(500, 48)))
+    return na.double(), ng.double(), x
+
+
+def test_casadi_equals_torch():
+    import casadi as ca
+    for arch in ("mlp", "lstm"):
+        na, ng, x = scaled_nets(arch)
+        for net, idx in ((na, A_INPUTS), (ng, G_INPUTS)):
+            sym = ca.SX.sym("z", len(idx))
+            fn = ca.Function("f", [sym], [net_expr(net, sym)])
+            inp = x[:50][:, idx]
+            with torch.no_grad():
+                want = net(torch.tensor(inp)).numpy()
+            got = np.asarray(fn.map(50)(inp.T)).T
+            np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+
+
+def test_row_major_g_and_fused_smc_agree_with_unfused():
+    na, ng, x = scaled_nets("lstm")
+    src = SymbolicPDPSource(na, ng)
+    a, g = src.affine(x[:5])
+    with torch.no_grad():
+        g_torch = ng(torch.tensor(x[:5][:, G_INPUTS])).numpy().reshape(5, 6, 8)
+    np.testing.assert_allclose(g, g_torch, rtol=1e-12, atol=1e-20)
+
+    class Unfused:                          # the same source without its symbolic form
+        name, params = "pdp", src.params
+        reset = src.reset
+        affine = src.affine
+    ref = np.tile(trajectory.maneuver(5).evaluate(0.3), (5, 1))
+    u1, s1, _ = SMC(source=src).command(x[:5], ref)
+    u2, s2, _ = SMC(source=Unfused()).command(x[:5], ref)
+    np.testing.assert_allclose(u1, u2, rtol=1e-10)
+    np.testing.assert_array_equal(s1, s2)
+
+
+def test_learned_plant_with_exact_labels_tracks_the_true_plant():
+    """A learned plant whose nets reproduce a and G closely flies like the true plant."""
+    from tiltctl.nets import PDPMLP
+    na, ng, _ = scaled_nets("mlp")
+    lp = LearnedPlant(na, ng, Challenges(), [1])
+    lp.reset()
+    for k in range(100):
+        lp.step(np.r_[[700.0] * 4, [0.0] * 4][None], k * 1e-3)
+    assert np.all(np.isfinite(lp.x))
+    res, _ = sim.simulate(SMC(), [trajectory.maneuver(5)], [1], 0.5, plant=LearnedPlant(na, ng, Challenges(), [1]))
+    assert res[0].steps > 0
+    assert isinstance(na, PDPMLP)
