@@ -7,6 +7,7 @@ from tiltctl import model, sim, trajectory
 from tiltctl.casadi_nets import SymbolicPDPSource, net_expr
 from tiltctl.learned_plant import LearnedPlant
 from tiltctl.nets import A_INPUTS, G_INPUTS, make_pdp
+from tiltctl.params import NOMINAL
 from tiltctl.plant import Challenges
 from tiltctl.smc import SMC
 
@@ -69,3 +70,19 @@ def test_learned_plant_with_exact_labels_tracks_the_true_plant():
     res, _ = sim.simulate(SMC(), [trajectory.maneuver(5)], [1], 0.5, plant=LearnedPlant(na, ng, Challenges(), [1]))
     assert res[0].steps > 0
     assert isinstance(na, PDPMLP)
+
+
+def test_compiled_functions_equal_the_vm():
+    """tiltctl.jit: the gcc-built function gives the VM's numbers (no fast-math, no contraction)."""
+    import casadi as ca
+    from tiltctl.jit import compiled
+    from tiltctl.plant import step_function
+    f = step_function("+", 4)
+    fc = compiled(f)
+    assert fc is not f
+    rng = np.random.default_rng(0)
+    xs = np.r_[rng.uniform(-1, 1, 12), rng.uniform(500, 800, 4), rng.uniform(-1, 1, 4)]
+    params = NOMINAL.replace(e=0.05).vector()
+    args = (xs, np.r_[rng.uniform(500, 800, 4), rng.uniform(-1, 1, 4)], params, np.array([0.3, -0.2, 0.0]),
+            np.array([1e-3, 1e-4, 1.0, 2.6, 1.0]))
+    np.testing.assert_allclose(np.asarray(fc(*args)), np.asarray(f(*args)), rtol=1e-13, atol=1e-13)

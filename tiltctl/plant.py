@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 
 from . import model
+from .jit import compiled
 from .params import NOMINAL, VehicleParams, challenged
 
 CHALLENGES = ("motor-lag", "servo-rate", "actuation-error", "params", "wind")
@@ -139,7 +140,7 @@ class Plant:
         self.seeds = list(seeds)
         self.batch = len(self.seeds)
         self.draws = [Draw.from_seed(s, nominal) for s in self.seeds]
-        self._fn = (step_fn or step_function(self.params.layout, substeps)).map(self.batch)
+        self._fn = compiled(step_fn or step_function(self.params.layout, substeps)).map(self.batch)
         c = challenges
         # Constant inputs converted to CasADi once: numpy -> DM conversion dominates a call.
         self._cfg = ca.DM([dt, c.motor_tau, float(c.motor_lag),

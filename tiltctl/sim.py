@@ -66,14 +66,19 @@ def simulate(controller, trajectories: list[Sinusoid], seeds: list[int], duratio
     err_sum = np.zeros((b, 6))
     max_beta = np.zeros(b)
     max_w = np.zeros(b)
-    status_counts = [dict() for _ in range(b)]
+    codes = (-2, -1, 0, 1)                      # the controllers' status codes (tiltctl.smc)
+    status_counts = np.zeros((b, len(codes)), dtype=np.int64)
+    # All flights' references in one vectorised evaluation per step.
+    amp, nu, ph, off = (np.stack([tr.arrays()[i] for tr in trajectories]) for i in range(4))
     logs = {k: [] for k in LOG_FIELDS}
     t0 = time.perf_counter()
     bar = tqdm(total=n_steps, disable=None if progress else True, unit="step", mininterval=0.5, leave=False,
                desc=f"simulate {b} flight(s)")
     for k in range(n_steps):
         t = k * dt
-        ref = np.stack([tr.evaluate(t) for tr in trajectories])
+        arg = nu * t + ph
+        sn, cs = np.sin(arg), np.cos(arg)
+        ref = np.concatenate([off + amp * sn, amp * nu * cs, -amp * nu * nu * sn], axis=1)
         x = plant.x
         u, status, _ = controller.command(x, ref)
         err = np.abs(x[:, :6] - ref[:, :6])
@@ -91,9 +96,8 @@ def simulate(controller, trajectories: list[Sinusoid], seeds: list[int], duratio
         steps_flown[active] += 1
         max_beta[active] = np.maximum(max_beta[active], np.abs(u[active, 4:]).max(axis=1))
         max_w[active] = np.maximum(max_w[active], u[active, :4].max(axis=1))
-        for i in np.flatnonzero(active):
-            st = int(status[i])
-            status_counts[i][st] = status_counts[i].get(st, 0) + 1
+        for j, code in enumerate(codes):
+            status_counts[:, j] += active & (status == code)
         if k % log_every == 0:
             ua = plant.actual_commands(u)
             logs["t"].append(np.full(b, t))
@@ -119,6 +123,6 @@ def simulate(controller, trajectories: list[Sinusoid], seeds: list[int], duratio
             steps=int(steps_flown[i]), tt_mae=float(err_sum[i].mean() / n),
             tt_mae_axes=[float(v) for v in err_sum[i] / n], diverged=t_div[i] is not None,
             t_diverge=t_div[i], max_abs_beta_deg=float(np.degrees(max_beta[i])), max_w=float(max_w[i]),
-            status_counts={str(k): v for k, v in sorted(status_counts[i].items())},
+            status_counts={str(c): int(n) for c, n in zip(codes, status_counts[i]) if n},
             log={k: v[i][keep] for k, v in stacked.items()}))
     return results, wall

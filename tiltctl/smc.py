@@ -26,6 +26,7 @@ import casadi as ca
 import numpy as np
 
 from . import model
+from .jit import compiled
 from .params import NOMINAL, VehicleParams
 
 STATUS_OK, STATUS_SATURATED, STATUS_REJECTED, STATUS_SINGULAR = 0, 1, -1, -2
@@ -175,11 +176,12 @@ class SMC:
         self._exact = isinstance(self.source, ExactSource)
         # Sources that can be written as CasADi expressions are inlined into one compiled function.
         if self._exact:
-            self._law, self._fused = self.source.law(), True
+            law, self._fused = self.source.law(), True
         elif hasattr(self.source, "symbolic"):
-            self._law, self._fused = packed_law_function(self.source.symbolic), True
+            law, self._fused = packed_law_function(self.source.symbolic), True
         else:
-            self._law, self._fused = packed_law_function(None), False
+            law, self._fused = packed_law_function(None), False
+        self._law = compiled(law)
         self._maps = {}
         self.safe_u = np.r_[[params.w_hover] * 4, [0.0] * 4]
         self._g_level = model.affine(np.zeros(12), params)[1]   # stand-in G for rejected rows

@@ -2,12 +2,15 @@
 
     .venv/bin/python -m tiltctl.benchmarks.math_bench
 
-prints host instructions per call (valgrind callgrind) of every tilt_ function next to glibc's
-expf/tanhf/atan2f/sinf/cosf called from the same driver, and the accuracy table (max error in ulp
-and absolute, against float64 numpy, over dense sweeps plus special values). Everything is compiled
-into a temporary directory with the project's strict flags (codegen.toolchain).
+prints instructions per call of every tilt_ function next to the C library's expf/tanhf/atan2f/
+sinf/cosf called from the same driver (a ratio): on the host (x86-64, valgrind callgrind, glibc) and
+on the Cortex-M4F (qemu-system-arm -icount, exact counts, newlib); then the accuracy table (max
+error in ulp, absolute and relative, against float64 numpy, over dense sweeps plus special values).
+Everything is compiled into a temporary directory with the project's strict flags
+(codegen.toolchain). ``run()`` returns the same figures as a dict.
 
-tests/compiled/test_tilt_math.py reuses ``build_vector_lib``, ``VectorLib`` and ``accuracy_table``.
+tests/compiled/test_tilt_math.py reuses the builders, ``VectorLib``, ``accuracy_table``,
+``arm_cost_table`` and the bare-metal harness (``build_arm_elf``, ``run_qemu``).
 """
 from __future__ import annotations
 
@@ -407,7 +410,7 @@ def accuracy_sweeps(n: int = 1_000_000, seed: int = 20261214) -> dict:
 
 
 def accuracy_table(lib: VectorLib, n: int = 1_000_000) -> dict:
-    """name -> {points, max_ulp, max_abs, max_rel, worst_input} (rel over nonzero references)."""
+    """name -> {points, max_ulp, max_abs, max_rel, worst_input} (rel over normal-range references)."""
     table = {}
     for name, (fn, args, ref) in accuracy_sweeps(n).items():
         y = lib.atan2(*args) if fn == "tilt_atan2f" else lib.call1(fn, args[0])
@@ -415,7 +418,7 @@ def accuracy_table(lib: VectorLib, n: int = 1_000_000) -> dict:
         i = int(np.argmax(err))
         finite = np.isfinite(ref) & np.isfinite(y)
         diff = np.abs(y[finite].astype(np.float64) - ref[finite])
-        nonzero = ref[finite] != 0.0
+        nonzero = np.abs(ref[finite]) >= 2.0 ** -126  # relative error of subnormals is meaningless
         table[name] = {
             "points": int(ref.size),
             "max_ulp": float(err[i]),

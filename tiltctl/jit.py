@@ -1,0 +1,49 @@
+"""Compiled CasADi functions: generate C once, build it with the host gcc, load it back.
+
+The design world evaluates every per-step function (plant RK4 step, SMC law with inlined nets) many
+thousand times from Python; CasADi's SX virtual machine is correct but several times slower than the
+same expression graph compiled.  ``compiled(fn)`` returns a drop-in ``casadi.external`` with the same
+signature, cached under build/cache/casadi/<sha256 of the C>.so, or ``fn`` itself when no C compiler
+is available (same numbers, only slower) or TILTCTL_NO_JIT=1 is set.  The generated C is plain
+double-precision code without -ffast-math, so results match the VM to rounding (tests check it).
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+
+CACHE = Path(__file__).resolve().parent.parent / "build" / "cache" / "casadi"
+MAX_INSTRUCTIONS = 40_000   # larger graphs (e.g. a 64-substep test plant) compile slowly: keep the VM
+_loaded: dict[str, ca.Function] = {}
+
+
+def compiled(fn: ca.Function) -> ca.Function:
+    if os.environ.get("TILTCTL_NO_JIT") or shutil.which("gcc") is None or fn.n_instructions() > MAX_INSTRUCTIONS:
+        return fn
+    cg = ca.CodeGenerator(fn.name(), {"with_header": False})
+    cg.add(fn)
+    src = cg.dump()
+    key = hashlib.sha256(src.encode()).hexdigest()[:24]
+    if key in _loaded:
+        return _loaded[key]
+    so = CACHE / f"{fn.name()}_{key}.so"
+    if not so.is_file():
+        CACHE.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=CACHE) as tmp:
+            c_file = Path(tmp) / f"{fn.name()}.c"
+            c_file.write_text(src)
+            tmp_so = Path(tmp) / "out.so"
+            proc = subprocess.run(["gcc", "-O1", "-fPIC", "-shared", "-ffp-contract=off", str(c_file),
+                                   "-o", str(tmp_so), "-lm"], capture_output=True, text=True)
+            if proc.returncode != 0:
+                return fn
+            os.replace(tmp_so, so)
+    ext = ca.external(fn.name(), str(so))
+    _loaded[key] = ext
+    return ext
