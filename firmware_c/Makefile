@@ -2,11 +2,14 @@
 #
 #   make -C firmware_c host GEN_DIR=/abs/path/to/controller   -> $(BUILD_DIR)/host/tiltfw-host
 #   make -C firmware_c m4f  GEN_DIR=/abs/path/to/controller   -> $(BUILD_DIR)/m4f/tiltfw.elf
+#   make -C firmware_c m4f-rt GEN_DIR=...  -> $(BUILD_DIR)/m4f-rt/tiltfw.elf (wall-clock board clock,
+#                                             for failsafe tests under -icount sleep=on)
 #
 # GEN_DIR   folder with the controller: tilt_ctl.h (struct tilt_ctl_s) and the .c files to compile
 # BUILD_DIR output folder (default ../build/fw); the MAVLink C headers are generated into
 #           $(BUILD_DIR)/mavlink at build time, never committed
 # MAVGEN    the Python that runs pymavlink's mavgen (default ../.venv/bin/python)
+# M4F_EXTRA extra compiler flags for the M4F objects (tests use -DTILT_MPS2_FAULT_TEST)
 #
 # mavgen resolves <include> relative to the dialect's folder, so the rule copies tiltctl.xml next to
 # copies of pymavlink's common.xml, standard.xml and minimal.xml in $(BUILD_DIR)/mavlink/xml.
@@ -28,7 +31,7 @@ XML       := $(HERE)/proto/tiltctl.xml
 GEN_SRCS  := $(wildcard $(GEN_DIR)/*.c)
 MATH_SRCS := $(wildcard $(HERE)/tilt_math.c)
 FW_SRCS   := $(HERE)/tilt_fw.c $(MATH_SRCS) $(GEN_SRCS)
-INCLUDES  := -I$(HERE) -I$(GEN_DIR) -I$(MAVDIR) $(if $(MATH_SRCS),,)
+INCLUDES  := -I$(HERE) -I$(GEN_DIR) -I$(MAVDIR)
 
 WARN      := -std=c99 -Wall -Wextra -Werror
 # -fno-math-errno must come after any -fno-fast-math (which turns math-errno back on)
@@ -47,20 +50,34 @@ ARM_CC     ?= arm-none-eabi-gcc
 M4F_DIR    := $(BUILD_DIR)/m4f
 M4F_BOARD  := $(HERE)/boards/mps2-an386
 M4F_CPU    := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16
-M4F_CFLAGS := $(M4F_CPU) -O2 -ffunction-sections -fdata-sections $(DETERMIN) $(WARN) \
+M4F_CFLAGS := $(M4F_CPU) -O2 $(M4F_EXTRA) -ffunction-sections -fdata-sections $(DETERMIN) $(WARN) \
               -fstack-usage -fcallgraph-info=su $(INCLUDES) -I$(M4F_BOARD) -MMD -MP
 M4F_LDFLAGS := $(M4F_CPU) -nostartfiles -specs=nano.specs -specs=nosys.specs -Wl,--gc-sections \
                -T$(M4F_BOARD)/mps2_an386.ld -Wl,-Map=$(M4F_DIR)/tiltfw.map -Wl,--print-memory-usage
 M4F_SRCS   := $(FW_SRCS) $(M4F_BOARD)/startup.c $(M4F_BOARD)/board_mps2.c
 M4F_OBJS   := $(patsubst %.c,$(M4F_DIR)/obj/%.o,$(notdir $(M4F_SRCS)))
 M4F_ELF    := $(M4F_DIR)/tiltfw.elf
+# m4f-rt: the same firmware with the wall-clock board clock (boards/mps2-an386/board_mps2.c)
+M4FRT_DIR  := $(BUILD_DIR)/m4f-rt
+M4FRT_OBJS := $(patsubst %.c,$(M4FRT_DIR)/obj/%.o,$(notdir $(M4F_SRCS)))
+M4FRT_ELF  := $(M4FRT_DIR)/tiltfw.elf
 
 vpath %.c $(HERE) $(GEN_DIR) $(HERE)/boards/host $(M4F_BOARD)
 
-.PHONY: all host m4f mavlink clean check-gen
-all: host m4f
+# Rebuild the objects when the flags (e.g. M4F_EXTRA) or the controller folder change: each build
+# tree keeps a stamp of its flags, rewritten only when they differ.
+define flags_stamp
+$(shell mkdir -p $(1) && { echo '$(2)' | cmp -s - $(1)/.flags || echo '$(2)' > $(1)/.flags; })
+endef
+$(call flags_stamp,$(HOST_DIR),$(HOST_CFLAGS) $(GEN_SRCS))
+$(call flags_stamp,$(M4F_DIR),$(M4F_CFLAGS) $(GEN_SRCS))
+$(call flags_stamp,$(M4FRT_DIR),$(M4F_CFLAGS) $(GEN_SRCS))
+
+.PHONY: all host m4f m4f-rt mavlink clean check-gen
+all: host m4f m4f-rt
 host: $(HOST_BIN)
 m4f: $(M4F_ELF)
+m4f-rt: $(M4FRT_ELF)
 mavlink: $(MAVHDR)
 
 check-gen:
@@ -76,21 +93,28 @@ $(MAVHDR): $(XML)
 	@! grep -q ERROR $(MAVDIR)/mavgen.log || { cat $(MAVDIR)/mavgen.log; exit 1; }
 	@touch $@
 
-$(HOST_DIR)/obj/%.o: %.c $(MAVHDR) | check-gen
+$(HOST_DIR)/obj/%.o: %.c $(MAVHDR) $(HOST_DIR)/.flags | check-gen
 	@mkdir -p $(dir $@)
 	$(HOST_CC) $(HOST_CFLAGS) -c $< -o $@
 
 $(HOST_BIN): $(HOST_OBJS)
 	$(HOST_CC) $(HOST_OBJS) -o $@ -lm
 
-$(M4F_DIR)/obj/%.o: %.c $(MAVHDR) | check-gen
+$(M4F_DIR)/obj/%.o: %.c $(MAVHDR) $(M4F_DIR)/.flags | check-gen
 	@mkdir -p $(dir $@)
 	$(ARM_CC) $(M4F_CFLAGS) -c $< -o $@
 
 $(M4F_ELF): $(M4F_OBJS) $(M4F_BOARD)/mps2_an386.ld
 	$(ARM_CC) $(M4F_OBJS) $(M4F_LDFLAGS) -o $@ -lm > $(M4F_DIR)/link.log || { cat $(M4F_DIR)/link.log; exit 1; }
 
-clean:
-	rm -rf $(HOST_DIR) $(M4F_DIR) $(MAVDIR)
+$(M4FRT_DIR)/obj/%.o: %.c $(MAVHDR) $(M4FRT_DIR)/.flags | check-gen
+	@mkdir -p $(dir $@)
+	$(ARM_CC) $(M4F_CFLAGS) -DTILT_MPS2_REALTIME=1 -c $< -o $@
 
--include $(HOST_OBJS:.o=.d) $(M4F_OBJS:.o=.d)
+$(M4FRT_ELF): $(M4FRT_OBJS) $(M4F_BOARD)/mps2_an386.ld
+	$(ARM_CC) $(M4FRT_OBJS) $(subst $(M4F_DIR),$(M4FRT_DIR),$(M4F_LDFLAGS)) -o $@ -lm > $(M4FRT_DIR)/link.log || { cat $(M4FRT_DIR)/link.log; exit 1; }
+
+clean:
+	rm -rf $(HOST_DIR) $(M4F_DIR) $(M4FRT_DIR) $(MAVDIR)
+
+-include $(HOST_OBJS:.o=.d) $(M4F_OBJS:.o=.d) $(M4FRT_OBJS:.o=.d)

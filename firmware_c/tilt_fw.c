@@ -181,21 +181,22 @@ static void handle_frame(tilt_fw_t *const fw, const mavlink_message_t *const msg
 
 void tilt_fw_rx_byte(tilt_fw_t *const fw, const uint8_t c, const uint32_t now_ms)
 {
-    const uint8_t r = mavlink_frame_char_buffer(&fw->rx_buf, &fw->rx_status, c, &fw->rx_msg,
-                                                &fw->rx_out_status);
+    /* r_message = NULL: a complete frame stays in rx_buf until the next byte, and is handled right
+     * here, so mavlink's 291-byte copy of every frame is not needed. */
+    const uint8_t r = mavlink_frame_char_buffer(&fw->rx_buf, &fw->rx_status, c, NULL, &fw->rx_out_status);
     /* frame_char_buffer reports the bytes it dropped since the last call, then clears the count. */
     fw->stats.parse_errors += fw->rx_out_status.packet_rx_drop_count;
     fw->rx_out_status.packet_rx_drop_count = 0u;
     if (r == MAVLINK_FRAMING_OK) {
-        if ((fw->rx_msg.incompat_flags & MAVLINK_IFLAG_SIGNED) != 0u) {
+        if ((fw->rx_buf.incompat_flags & MAVLINK_IFLAG_SIGNED) != 0u) {
             /* No signing keys on this link: a signed frame is not ours. */
             fw->stats.unknown_id++;
             return;
         }
         fw->stats.frames_ok++;
-        handle_frame(fw, &fw->rx_msg, now_ms);
+        handle_frame(fw, &fw->rx_buf, now_ms);
     } else if (r == MAVLINK_FRAMING_BAD_CRC || r == MAVLINK_FRAMING_BAD_SIGNATURE) {
-        if (mavlink_get_msg_entry(fw->rx_msg.msgid) == NULL) {
+        if (mavlink_get_msg_entry(fw->rx_buf.msgid) == NULL) {
             fw->stats.unknown_id++;
         } else {
             fw->stats.bad_crc++;

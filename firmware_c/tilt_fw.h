@@ -69,9 +69,8 @@ typedef struct {
 
 typedef struct {
     tilt_ctl_t *ctl;
-    mavlink_message_t rx_buf;   /* parser working frame */
+    mavlink_message_t rx_buf;   /* parser working frame; holds a complete frame when one is handled */
     mavlink_status_t rx_status; /* parser state */
-    mavlink_message_t rx_msg;   /* last complete frame */
     mavlink_status_t rx_out_status;
     tilt_link_stats_t stats;
     bool traj_ok;        /* a TILT_TRAJ was accepted by tilt_ctl_init */

@@ -12,6 +12,13 @@
 
 #include <float.h>
 
+/* Contraction must be off. gcc ignores (and warns about) the standard pragma but turns
+ * contraction off itself in ISO modes (-std=c99/c11) and with -ffp-contract=off, which the
+ * project passes everywhere; clang contracts by default even in ISO modes, so tell it here. */
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#endif
+
 #if defined(__FAST_MATH__)
 #error "tilt_math.c must not be built with -ffast-math (results would no longer be reproducible)"
 #endif
@@ -29,8 +36,9 @@ typedef char tilt_math_float_is_binary32_[(sizeof(float) == 4u && FLT_MANT_DIG =
 static inline float tilt_exp_reduced_(float x, int32_t* n);
 static inline float tilt_pow2i_(int32_t n);
 static inline float tilt_expf_inline_(float x);
-static inline float tilt_sin_poly_(float r, float z);
-static inline float tilt_cos_poly_(float z);
+static inline void tilt_sub_tracked_(float* r, float p, float* lo, bool first);
+static inline float tilt_sin_poly_(float r, float lo, float z);
+static inline float tilt_cos_poly_(float r, float lo, float z);
 static inline float tilt_sincos_core_(float ax, uint32_t quadrant_offset, uint32_t sign);
 static float tilt_atan2_special_(uint32_t uy, uint32_t ux);
 
@@ -52,9 +60,11 @@ static inline float tilt_exp_reduced_(const float x, int32_t* const n)
     const float kf = (float)k;
     const float r = (x - kf * TILT_LN2_HI_F) - kf * TILT_LN2_LO_F;
     const float z = r * r;
-    /* Cephes expf minimax polynomial for (e^r - 1 - r) / r^2 on [-ln2/2, ln2/2]. */
-    const float p = (((((1.9875691500e-4f * r + 1.3981999507e-3f) * r + 8.3334519073e-3f) * r
-                       + 4.1665795894e-2f) * r + 1.6666665459e-1f) * r + 5.0000001201e-1f);
+    /* (e^r - 1 - r) / r^2 on |r| <= 0.3471 by a degree-4 polynomial fitted here for minimax
+     * relative error of e^r (Lawson iteration; 4.3e-9 = 0.07 ulp with these float coefficients).
+     * (Cephes' degree-5 P, degree 7 overall, is more accurate than a float result can use.) */
+    const float p = ((((1.38143893e-3f * r + 8.36881716e-3f) * r + 4.16683964e-2f) * r
+                      + 1.66665196e-1f) * r + 4.99999940e-1f);
     *n = k;
     return (p * z + r) + 1.0f;
 }
@@ -192,60 +202,50 @@ float tilt_atan2f(const float y, const float x)
         const uint32_t xneg = ux >> 31;
         float mx = tilt_bits_to_float((swap != 0u) ? ayb : axb);
         float mn = tilt_bits_to_float((swap != 0u) ? axb : ayb);
-        uint32_t big;
-        uint32_t idx;
-        float t;
-        float z;
-        float p;
-        float r;
-        /* 0 < mn <= mx, both finite. Tiny pairs are scaled up exactly by 2^100 so that neither
-         * the octant test nor the (mn - mx) / (mn + mx) form sees subnormal rounding. */
+        /* 0 < mn <= mx, both finite. Exact power-of-two rescaling: tiny pairs by 2^100 so that
+         * neither the octant test nor (mn - mx) / (mn + mx) sees subnormal rounding, huge pairs by
+         * 1/4 so that mn + mx cannot overflow (a subnormal mn then rounds, but mn/mx underflows
+         * to 0 anyway). */
         if (mx < 0x1p-100f) {
             mx *= 0x1p100f;
             mn *= 0x1p100f;
+        } else if (mx > 1.0e38f) {
+            mx *= 0.25f;
+            mn *= 0.25f;
         }
-        /* mn/mx > tan(pi/8), tested as mn * (1 + sqrt 2) > mx: an overflow to inf (mn > 1.4e38)
-         * still gives the right answer. */
-        if (mn * 2.41421356f > mx) {
-            /* atan(mn/mx) = pi/4 + atan((mn - mx) / (mn + mx)): one rounded division instead
-             * of forming mn/mx first. Scale by an exact 1/4 where mn + mx could overflow. */
-            if (mx > 1.0e38f) {
-                mx *= 0.25f;
-                mn *= 0.25f;
-            }
-            t = (mn - mx) / (mn + mx);
-            big = 1u;
-        } else {
-            t = mn / mx;
-            big = 0u;
+        {
+            /* mn/mx > tan(pi/8), tested as mn * (1 + sqrt 2) > mx. Above it, atan(mn/mx) =
+             * pi/4 + atan((mn - mx) / (mn + mx)): one rounded division, not mn/mx first. */
+            const uint32_t big = (mn * 2.41421356f > mx) ? 1u : 0u;
+            const float t = (big != 0u) ? ((mn - mx) / (mn + mx)) : (mn / mx);
+            const float z = t * t;
+            /* Cephes atanf minimax polynomial on [-tan(pi/8), tan(pi/8)]. */
+            const float p = (((8.05374449538e-2f * z - 1.38776856032e-1f) * z + 1.99777106478e-1f) * z
+                             - 3.33329491539e-1f) * z * t + t;
+            const uint32_t idx = (swap << 2) | (xneg << 1) | big;
+            const float ps = ((swap ^ xneg) != 0u) ? -p : p;
+            /* Add the low part first so the octant constant costs a single rounding. */
+            const float r = tilt_atan2_k_hi_[idx] + (tilt_atan2_k_lo_[idx] + ps);
+            return tilt_bits_to_float(tilt_float_to_bits(r) | (uy & 0x80000000u));
         }
-        z = t * t;
-        /* Cephes atanf minimax polynomial on [-tan(pi/8), tan(pi/8)]. */
-        p = (((8.05374449538e-2f * z - 1.38776856032e-1f) * z + 1.99777106478e-1f) * z
-             - 3.33329491539e-1f) * z * t + t;
-        idx = (swap << 2) | (xneg << 1) | big;
-        if ((swap ^ xneg) != 0u) {
-            p = -p;
-        }
-        /* Add the low part first so the octant constant costs a single rounding. */
-        r = tilt_atan2_k_hi_[idx] + (tilt_atan2_k_lo_[idx] + p);
-        return tilt_bits_to_float(tilt_float_to_bits(r) | (uy & 0x80000000u));
     }
 }
 
 /* ---- sin, cos ------------------------------------------------------------------------------- */
 
-/* Cody-Waite splits of pi/2, in hex so the values are exact. Each short piece has few enough
- * significant bits that n * Ci is exact and every running subtraction is exact (the operands are
- * close and share a grain); only the last, full-precision piece rounds, and its product is so
- * small that even the float nearest a multiple of pi/2 (|r| = 8.4e-9 at 505.796) keeps < 1 ulp.
- * Near path (|x| < 6400, n < 2^12): three 12-bit pieces + one float, residual 2e-21.
- * Far path (|x| <= 2^17, n < 2^17): five 7-bit pieces + one float, residual 2e-21. */
+/* Cody-Waite splits of pi/2, in hex so the values are exact. The leading pieces have few enough
+ * significant bits that n * Ci is exact, and they stop at 2^-24, so ax - n C1 - n C2 - ... is exact
+ * (the result is a multiple of 2^-24 below 1 in magnitude; also checked by brute force against
+ * float64 on every 7th float below 6400 and every 3rd float in [6400, 2^17]). The remaining
+ * pieces are subtracted with their rounding errors tracked (Fast2Sum) in lo, and the polynomials
+ * take r + lo. Even the float nearest a multiple of pi/2 (|r| = 8.4e-9 at 505.796) stays < 1 ulp.
+ * Near path (|x| < 6400, n < 2^12): 12 + 7 bits exact, then 9 bits + a float (residual 8e-20).
+ * Far path (|x| <= 2^17, n < 2^17): 3 x 7 bits exact, then 7 + 7 bits + a float (residual 2e-21). */
 #define TILT_2_OVER_PI_F 0x1.45f306p-1f
 #define TILT_PIO2_A1_F 0x1.922p+0f
-#define TILT_PIO2_A2_F -0x1.2aep-18f
-#define TILT_PIO2_A3_F -0x1.deap-31f
-#define TILT_PIO2_A4_F 0x1.184698p-44f
+#define TILT_PIO2_A2_F -0x1.2cp-18f
+#define TILT_PIO2_A3_F 0x1.11p-26f
+#define TILT_PIO2_A4_F 0x1.68c234p-39f
 #define TILT_PIO2_B1_F 0x1.94p+0f
 #define TILT_PIO2_B2_F -0x1.ep-8f
 #define TILT_PIO2_B3_F -0x1.2cp-18f
@@ -253,16 +253,30 @@ float tilt_atan2f(const float y, const float x)
 #define TILT_PIO2_B5_F 0x1.0cp-34f
 #define TILT_PIO2_B6_F -0x1.73dcb4p-43f
 
-/* Cephes sinf / cosf minimax polynomials on [-pi/4, pi/4]. */
-static inline float tilt_sin_poly_(const float r, const float z)
+/* r -= p, accumulating the rounding error of the subtraction into *lo (Fast2Sum: exact when
+ * |r| >= |p|, and when |r| < |p| the subtraction itself is exact, so the error term is 0). */
+static inline void tilt_sub_tracked_(float* const r, const float p, float* const lo,
+                                     const bool first)
 {
-    return ((-1.9515295891e-4f * z + 8.3321608736e-3f) * z - 1.6666654611e-1f) * z * r + r;
+    const float s = *r - p;
+    const float e = (*r - s) - p;
+    *lo = first ? e : (*lo + e); /* (not 0 + e: gcc may not fold that, because of -0) */
+    *r = s;
 }
 
-static inline float tilt_cos_poly_(const float z)
+/* sin(r + lo) and cos(r + lo) for |r| <= ~pi/4, |lo| <= ~2 ulp(r): Cephes sinf / cosf minimax
+ * polynomials in r, plus the first-order term of lo (lo cos r ~ lo (1 - r^2/2), -lo sin r ~ -lo r). */
+static inline float tilt_sin_poly_(const float r, const float lo, const float z)
 {
-    return (((2.443315711809948e-5f * z - 1.388731625493765e-3f) * z + 4.166664568298827e-2f) * z)
-           * z - 0.5f * z + 1.0f;
+    const float p = ((-1.9515295891e-4f * z + 8.3321608736e-3f) * z - 1.6666654611e-1f) * z * r;
+    return r + (p + (lo - (0.5f * z) * lo));
+}
+
+static inline float tilt_cos_poly_(const float r, const float lo, const float z)
+{
+    const float p = (((2.443315711809948e-5f * z - 1.388731625493765e-3f) * z + 4.166664568298827e-2f)
+                     * z) * z;
+    return ((p - 0.5f * z) - r * lo) + 1.0f;
 }
 
 /* sin(ax + quadrant_offset * pi/2), sign bit xored with `sign`; 0 <= ax <= TILT_TRIG_MAX_ARG. */
@@ -274,17 +288,21 @@ static inline float tilt_sincos_core_(const float ax, const uint32_t quadrant_of
     const int32_t n = (int32_t)(ax * TILT_2_OVER_PI_F + 0.5f);
     const float nf = (float)n;
     float r;
+    float lo;
     if (ax < 6400.0f) {
-        r = (((ax - nf * TILT_PIO2_A1_F) - nf * TILT_PIO2_A2_F) - nf * TILT_PIO2_A3_F)
-            - nf * TILT_PIO2_A4_F;
+        r = (ax - nf * TILT_PIO2_A1_F) - nf * TILT_PIO2_A2_F; /* exact */
+        tilt_sub_tracked_(&r, nf * TILT_PIO2_A3_F, &lo, true);
+        tilt_sub_tracked_(&r, nf * TILT_PIO2_A4_F, &lo, false);
     } else {
-        r = (((((ax - nf * TILT_PIO2_B1_F) - nf * TILT_PIO2_B2_F) - nf * TILT_PIO2_B3_F)
-              - nf * TILT_PIO2_B4_F) - nf * TILT_PIO2_B5_F) - nf * TILT_PIO2_B6_F;
+        r = ((ax - nf * TILT_PIO2_B1_F) - nf * TILT_PIO2_B2_F) - nf * TILT_PIO2_B3_F; /* exact */
+        tilt_sub_tracked_(&r, nf * TILT_PIO2_B4_F, &lo, true);
+        tilt_sub_tracked_(&r, nf * TILT_PIO2_B5_F, &lo, false);
+        tilt_sub_tracked_(&r, nf * TILT_PIO2_B6_F, &lo, false);
     }
     {
         const float z = r * r;
         const uint32_t q = ((uint32_t)n + quadrant_offset) & 3u;
-        const float v = ((q & 1u) != 0u) ? tilt_cos_poly_(z) : tilt_sin_poly_(r, z);
+        const float v = ((q & 1u) != 0u) ? tilt_cos_poly_(r, lo, z) : tilt_sin_poly_(r, lo, z);
         return tilt_bits_to_float(tilt_float_to_bits(v) ^ (((q & 2u) << 30) ^ sign));
     }
 }
@@ -325,6 +343,7 @@ float tilt_fourth_rootf(const float x)
     if (!(x >= 0.0f)) {
         return tilt_nanf();
     }
-    /* The inner rounding (<= 0.5 ulp) is halved by the outer sqrt: total < 0.75 ulp. */
+    /* The inner rounding (relative <= 2^-24) is halved by the outer sqrt, then one more
+     * rounding: < 1.5 ulp in theory, 0.85 ulp measured. */
     return __builtin_sqrtf(__builtin_sqrtf(x));
 }

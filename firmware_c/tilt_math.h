@@ -16,15 +16,54 @@
  * Float -> int conversions use C's truncation (cvttss2si / vcvt.s32.f32, which ignore the
  * rounding mode) and are only applied to values proven to be in int32_t range.
  *
- * Accuracy is measured against float64 references (numpy) on dense sweeps plus special values;
- * ulp = |result - exact| / ulp(exact), with ulp of subnormals = 2^-149. The figures, the method and
- * the cost of each function are given below; the test tests/compiled/test_tilt_math.py asserts the
- * bounds and `python -m tiltctl.benchmarks.math_bench` re-measures them.
+ * Accuracy is measured against float64 references (numpy) on dense sweeps plus special values
+ * (1e6-point linspace + 1e6 random points per range, tiny/subnormal arguments, and for sin/cos
+ * every float nearest k*pi/2 up to the range limit); ulp = |result - exact| / ulp(exact), with
+ * ulp of subnormals = 2^-149. Cost = instructions per call, net of the call/loop overhead, over
+ * the "cost inputs" of the table below: host x86-64 gcc 12 -O2 counted by valgrind callgrind,
+ * Cortex-M4F arm-none-eabi-gcc 12 -O2 counted exactly by qemu-system-arm -icount. The tests
+ * (tests/compiled/test_tilt_math.py) assert the ulp bounds, the special values below, bitwise
+ * identity of gcc, clang and the M4F under QEMU, and cost ceilings; re-measure with
+ *     .venv/bin/python -m tiltctl.benchmarks.math_bench
  *
- * ABI: TILT_MATH_ABI is bumped whenever a result of any function changes by even one bit, so code
- * generated against an older version can refuse to build (#if TILT_MATH_ABI != 1 / #error).
+ * Methods
+ *   tilt_expf      n = floor(x/ln2 + 1/2) by truncation; Cody-Waite r = x - n ln2 (ln2 split into
+ *                  a 9-bit head, so n*head is exact, and a float tail); degree-6 minimax
+ *                  polynomial 1 + r + r^2 P4(r) on |r| <= ln2/2 (fitted for this file, 0.07 ulp
+ *                  approximation error); times 2^n built from bits (in two exact
+ *                  steps for subnormal and near-overflow results, so those round once too).
+ *   tilt_tanhf     |x| < 0.625: x + x^3 P(x^2) (Cephes; relative accuracy down to subnormals);
+ *                  0.625 <= |x| < 9.1: 1 - 2/(e^{2|x|} + 1); beyond: 1. Sign restored by bit.
+ *   tilt_sigmoidf  t = e^-|x|; 1/(1+t) for x >= 0, t/(1+t) for x < 0 (never 1 - s, so both tails
+ *                  keep relative accuracy).
+ *   tilt_sinf/cosf n = round(|x| 2/pi); r = |x| - n pi/2 with an exact Cody-Waite head and a tail
+ *                  whose rounding errors are tracked (Fast2Sum) in lo; Cephes sin (degree 7) and
+ *                  cos (degree 8) polynomials in r plus the first-order terms in lo; quadrant
+ *                  from n & 3, sign by bit.
+ *   tilt_atan2f    octant from |y| vs |x| and mn/mx vs tan(pi/8); t = mn/mx or
+ *                  (mn - mx)/(mn + mx); Cephes degree-9 odd polynomial; plus the octant constant
+ *                  as hi + lo; exact 2^100 / 2^-2 rescaling of tiny / huge pairs.
+ *   tilt_sqrtf     __builtin_sqrtf (one sqrtss / vsqrt.f32); tilt_fourth_rootf: sqrt(sqrt(x)).
  *
- * (The per-function documentation, measured accuracy and cost are filled in below each prototype.)
+ * Measured (math_bench; glibc / newlib called from the same drivers in parentheses)
+ *   function        max ulp  sweep                          host (glibc)  M4F (newlib)  cost inputs
+ *   tilt_expf        0.95    [-104, 89]                        35  (28)      39  (68)    [-10, 10]
+ *   tilt_tanhf       1.32    [-10, 10] + tiny                  44 (113)      52 (104)    [-5, 5]
+ *   tilt_sigmoidf    2.33    [-110, 30] + tiny                 50  (37)      56  (75)    [-10, 10]
+ *   tilt_sinf        1.26    |x| <= 2^17 + nearest k*pi/2      58  (58)      57 (1341)   [-1000, 1000]
+ *   tilt_cosf        1.22    |x| <= 2^17 + nearest k*pi/2      57  (58)      55 (1402)   [-1000, 1000]
+ *   tilt_atan2f      2.17    radius 1e-30..1e30, subnormals    59 (130)      72 (106)    [-10, 10]^2
+ *   tilt_sqrtf       0.50    all positive floats                3             3
+ *   tilt_fourth_rootf 0.85   all positive floats                4             3
+ *   (glibc sigmoid = 1/(1+expf(-x)); glibc's expf is table-driven in double, hence cheaper.)
+ *   Max absolute errors: sin/cos 7.5e-8, tanh 7.9e-8, sigmoid 8.9e-8, atan2 1.8e-7 rad.
+ *
+ * Versions: TILT_MATH_ABI changes when a signature or a documented behaviour (range, special
+ * value, accuracy bound) changes: generated code checks it (#if TILT_MATH_ABI != 1 / #error).
+ * TILT_MATH_REVISION changes whenever any result changes by even one bit: anything that stores
+ * golden bit patterns (self-test vectors, HIL logs) should record it and compare on load.
+ * Revision 2: sin/cos tail tracking (2.3 -> 1.26 ulp). Revision 3: degree-6 exp polynomial
+ * (exp, tanh for |x| >= 0.625 and sigmoid change by <= 1 ulp; 2-3 instructions fewer each).
  */
 #ifndef TILT_MATH_H_INCLUDED
 #define TILT_MATH_H_INCLUDED
@@ -37,6 +76,7 @@ extern "C" {
 #endif
 
 #define TILT_MATH_ABI 1
+#define TILT_MATH_REVISION 3
 
 /* Bit pattern of the only NaN the tilt_ functions return (positive quiet NaN). */
 #define TILT_NAN_BITS 0x7FC00000u
@@ -116,8 +156,9 @@ static inline float tilt_clampf(const float x, const float lo, const float hi)
  * for x < -103.97208; exp(+-0) = 1, exp(+inf) = +inf, exp(-inf) = +0, NaN -> canonical NaN. */
 float tilt_expf(float x);
 
-/* tanh(x), odd: tilt_tanhf(-x) == -tilt_tanhf(x) bit for bit. Relative accuracy near 0 (tanh(x)
- * = x for tiny and subnormal x, sign of zero kept), saturates to exactly +-1 for |x| >= 9.1,
+/* tanh(x), odd: tilt_tanhf(-x) == -tilt_tanhf(x) bit for bit, monotone non-decreasing. Relative
+ * accuracy near 0 (tanh(x) = x for tiny and subnormal x, sign of zero kept); exactly +-1 from
+ * |x| = 9.0109 on (the correctly rounded value; no exp is evaluated for |x| >= 9.1);
  * +-inf -> +-1, NaN -> canonical NaN. */
 float tilt_tanhf(float x);
 
@@ -129,9 +170,12 @@ float tilt_sigmoidf(float x);
  * atan2(+-0, +0) = +-0), infinities (atan2(+-inf, -inf) = +-3pi/4, ...). NaN -> canonical NaN. */
 float tilt_atan2f(float y, float x);
 
-/* sin(x), cos(x). Exact Cody-Waite argument reduction for |x| <= TILT_TRIG_MAX_ARG (2^17 rad);
- * beyond that the result stays deterministic and within [-1, 1] but loses accuracy (see below);
- * +-inf and NaN -> canonical NaN. tilt_sinf is odd and tilt_cosf even, bit for bit. */
+/* sin(x), cos(x) in [-1, 1], for |x| <= TILT_TRIG_MAX_ARG (2^17 rad = 131072, about 36 hours of
+ * a 1 rad/s phase): accurate argument reduction over the whole range (<= 1.26 ulp, also at the
+ * floats nearest multiples of pi/2). |x| > TILT_TRIG_MAX_ARG, +-inf and NaN -> canonical NaN (no
+ * silent garbage: a float that large has a spacing >= 1/64 rad, so its phase is meaningless
+ * anyway; wrap phases before they grow). sin(+-0) = +-0, sin of a subnormal is itself, cos(0) = 1.
+ * tilt_sinf is odd and tilt_cosf even, bit for bit. */
 float tilt_sinf(float x);
 float tilt_cosf(float x);
 
@@ -139,7 +183,8 @@ float tilt_cosf(float x);
  * x < 0 and NaN -> canonical NaN. */
 float tilt_sqrtf(float x);
 
-/* x^(1/4) as sqrt(sqrt(x)). (-0)^(1/4) = -0, +inf -> +inf, x < 0 and NaN -> canonical NaN. */
+/* x^(1/4) as sqrt(sqrt(x)), <= 0.85 ulp measured. (-0)^(1/4) = -0, +inf -> +inf, x < 0 and NaN ->
+ * canonical NaN. */
 float tilt_fourth_rootf(float x);
 
 #ifdef __cplusplus

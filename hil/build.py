@@ -17,8 +17,10 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 FIRMWARE = REPO / "firmware_c"
 BUILD = REPO / "build" / "fw"
-TOOLS = {"host": ["make", "gcc"], "m4f": ["make", "arm-none-eabi-gcc", "arm-none-eabi-size"]}
-OUTPUT = {"host": Path("host") / "tiltfw-host", "m4f": Path("m4f") / "tiltfw.elf"}
+TOOLS = {"host": ["make", "gcc"], "m4f": ["make", "arm-none-eabi-gcc", "arm-none-eabi-size"],
+         "m4f-rt": ["make", "arm-none-eabi-gcc"]}
+OUTPUT = {"host": Path("host") / "tiltfw-host", "m4f": Path("m4f") / "tiltfw.elf",
+          "m4f-rt": Path("m4f-rt") / "tiltfw.elf"}
 
 
 class BuildError(RuntimeError):
@@ -30,7 +32,8 @@ def build_dir_for(gen_dir: Path) -> Path:
     return BUILD / key
 
 
-def build_firmware(target: str, gen_dir: Path, build_dir: Path | None = None) -> Path:
+def build_firmware(target: str, gen_dir: Path, build_dir: Path | None = None,
+                   make_vars: dict[str, str] | None = None) -> Path:
     if target not in OUTPUT:
         raise ValueError(f"target must be one of {sorted(OUTPUT)}, got {target!r}")
     for tool in TOOLS[target]:
@@ -38,8 +41,11 @@ def build_firmware(target: str, gen_dir: Path, build_dir: Path | None = None) ->
             raise BuildError(f"{tool} not found on PATH: needed to build the {target} firmware")
     bdir = Path(build_dir) if build_dir else build_dir_for(gen_dir)
     cmd = ["make", "-C", str(FIRMWARE), target, f"GEN_DIR={Path(gen_dir).resolve()}",
-           f"BUILD_DIR={bdir}", f"MAVGEN={sys.executable}"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+           f"BUILD_DIR={bdir}", f"MAVGEN={sys.executable}",
+           *[f"{k}={v}" for k, v in (make_vars or {}).items()]]
+    from .protocol import file_lock
+    with file_lock(bdir / ".lock"):  # parallel test runs share the build tree
+        proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise BuildError(f"{' '.join(cmd)} failed:\n{proc.stdout}\n{proc.stderr}")
     out = bdir / OUTPUT[target]

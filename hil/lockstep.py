@@ -73,6 +73,8 @@ class LockstepResult:
                 "cost_max": int(c.max()) if c.size else None,
                 "cost_median": float(np.median(c)) if c.size else None,
                 "cost_p99": float(np.percentile(c, 99)) if c.size else None,
+                "round_trip_ms_median": (float(np.median(self.extra["step_latency_s"])) * 1e3
+                                         if "step_latency_s" in self.extra else None),
                 "link_status": self.link_status}
 
 
@@ -151,6 +153,13 @@ class Link:
             self.tlog.close()
 
 
+def _check_alive(transport) -> None:
+    proc = getattr(transport, "proc", None)
+    if proc is not None and proc.poll() is not None:
+        log = transport.log_text() if hasattr(transport, "log_text") else ""
+        raise LockstepError(f"the target exited with status {proc.returncode}" + (f":\n{log}" if log else ""))
+
+
 def decode_step_out(msg) -> StepOut:
     r = protocol.decode_raw(msg)
     return StepOut(step=int(r["step"]), w=np.array(r["w"], dtype=np.float32),
@@ -161,7 +170,14 @@ def decode_step_out(msg) -> StepOut:
 def upload_trajectory(link: Link, traj: dict, dt: float, timeout_ms: int = 0,
                       boot_timeout: float = 10.0, timeout: float = 1.0, retries: int = 5) -> dict:
     """Wait for the target's HEARTBEAT, send TILT_TRAJ, return TILT_TRAJ_ACK as a dict."""
-    hb = link.wait_for("HEARTBEAT", boot_timeout, pred=lambda m: m.get_srcSystem() == 1)
+    # The firmware announces itself at boot; if that was missed (a board already running, a second
+    # run on the same link), ask for a HEARTBEAT (MAV_CMD_REQUEST_MESSAGE 0) until one comes.
+    deadline = time.monotonic() + boot_timeout
+    hb = link.wait_for("HEARTBEAT", min(0.5, boot_timeout), pred=lambda m: m.get_srcSystem() == 1)
+    while hb is None and time.monotonic() < deadline:
+        link.send(protocol.pack_request_heartbeat(link.mav))
+        hb = link.wait_for("HEARTBEAT", min(0.5, max(0.0, deadline - time.monotonic())),
+                           pred=lambda m: m.get_srcSystem() == 1)
     if hb is None:
         raise LockstepError(f"no HEARTBEAT from the target within {boot_timeout} s")
     frame = protocol.pack_traj(link.mav, traj, dt, timeout_ms=timeout_ms)
@@ -195,11 +211,14 @@ def run_lockstep(transport, traj: dict, dt: float, n_steps: int, plant_step: Pla
         x = np.asarray(x0, np.float32).copy()
         xd = np.asarray(x_dot0, np.float32).copy()
         retries = stale = 0
+        failsafe_frames: list[StepOut] = []
+        latency = np.zeros(n_steps)
         t0 = time.perf_counter()
         for k in range(n_steps):
             xs[k], xds[k] = x, xd
             frame = protocol.pack_step_in(link.mav, k, x, xd)
             out = None
+            t_send = time.perf_counter()
             for attempt in range(max_retries + 1):
                 if attempt:
                     retries += 1
@@ -214,10 +233,14 @@ def run_lockstep(transport, traj: dict, dt: float, n_steps: int, plant_step: Pla
                         out = so
                     else:
                         stale += 1
+                        if so.status == FAILSAFE:
+                            failsafe_frames.append(so)
                 if out is not None:
                     break
+                _check_alive(transport)
             if out is None:
                 raise LockstepError(f"step {k}: no TILT_STEP_OUT after {max_retries} retries")
+            latency[k] = time.perf_counter() - t_send
             w[k], beta[k], status[k], cost[k] = out.w, out.beta, out.status, out.cost
             x, xd = plant_step(k, out)
             x = np.asarray(x, np.float32)
@@ -231,7 +254,8 @@ def run_lockstep(transport, traj: dict, dt: float, n_steps: int, plant_step: Pla
         return LockstepResult(target=target or getattr(transport, "name", "link"), steps=n_steps, w=w,
                               beta=beta, status=status, cost=cost, x_in=xs, x_dot_in=xds, wall_s=wall,
                               retries=retries, stale=stale, bad_frames=link.bad_frames,
-                              cost_unit=ack.get("cost_unit"), ack=ack, link_status=st)
+                              cost_unit=ack.get("cost_unit"), ack=ack, link_status=st,
+                              extra={"failsafe_frames": failsafe_frames, "step_latency_s": latency})
     finally:
         if own_link:
             link.close()

@@ -21,9 +21,10 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
-import shutil
+import os
 import subprocess
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -58,14 +59,39 @@ def _digest() -> str:
     return h.hexdigest()[:16]
 
 
+def _copy_atomic(src: Path, dst: Path) -> None:
+    """Copy unless identical; write a temporary file and rename it, so that a concurrent reader (a
+    parallel test run using the same build folder) never sees a half-written file."""
+    data = Path(src).read_bytes()
+    if dst.is_file() and dst.read_bytes() == data:
+        return
+    tmp = dst.with_name(f".{dst.name}.{os.getpid()}.tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, dst)
+
+
+@contextmanager
+def file_lock(path: Path):
+    """An exclusive advisory lock (fcntl.flock) on `path`, for build steps shared between processes."""
+    import fcntl
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
 def prepare_xml(build: Path = BUILD) -> Path:
     """Copy the dialect and its includes into build/mavlink/xml; return the dialect's path there."""
     xml_dir = Path(build) / "xml"
     xml_dir.mkdir(parents=True, exist_ok=True)
     src = pymavlink_definitions()
     for name in INCLUDED:
-        shutil.copyfile(src / name, xml_dir / name)
-    shutil.copyfile(XML, xml_dir / XML.name)
+        _copy_atomic(src / name, xml_dir / name)
+    _copy_atomic(XML, xml_dir / XML.name)
     return xml_dir / XML.name
 
 
@@ -81,11 +107,12 @@ def generate_c(build: Path = BUILD) -> Path:
     """Generate the C headers into build/mavlink/c (include dir; the dialect is c/tiltctl/mavlink.h)."""
     out = Path(build) / "c"
     stamp = out / ".digest"
-    if stamp.is_file() and stamp.read_text() == _digest() and (out / DIALECT / "mavlink.h").is_file():
-        return out
-    xml = prepare_xml(build)
-    _mavgen("C", out, xml)
-    stamp.write_text(_digest())
+    with file_lock(Path(build) / ".lock"):
+        if stamp.is_file() and stamp.read_text() == _digest() and (out / DIALECT / "mavlink.h").is_file():
+            return out
+        xml = prepare_xml(build)
+        _mavgen("C", out, xml)
+        stamp.write_text(_digest())
     return out
 
 
@@ -93,11 +120,12 @@ def generate_python(build: Path = BUILD) -> Path:
     out_dir = Path(build) / "py"
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{DIALECT}_{_digest()}.py"
-    if not path.is_file():
-        xml = prepare_xml(build)
-        tmp = out_dir / f"{DIALECT}.py"
-        _mavgen("Python3", tmp, xml)
-        tmp.replace(path)
+    with file_lock(Path(build) / ".lock"):
+        if not path.is_file():
+            xml = prepare_xml(build)
+            tmp = out_dir / f"{DIALECT}_tmp{os.getpid()}.py"
+            _mavgen("Python3", tmp, xml)
+            tmp.replace(path)
     return path
 
 
@@ -166,6 +194,14 @@ def pack_request_status(mav) -> bytes:
     mod = load_dialect()
     msg = mav.command_long_encode(1, 1, mod.MAV_CMD_REQUEST_MESSAGE, 0,
                                   float(mod.MAVLINK_MSG_ID_TILT_STATUS), 0, 0, 0, 0, 0, 0)
+    return msg.pack(mav)
+
+
+def pack_request_heartbeat(mav) -> bytes:
+    """COMMAND_LONG MAV_CMD_REQUEST_MESSAGE(HEARTBEAT): the firmware answers with a HEARTBEAT."""
+    mod = load_dialect()
+    msg = mav.command_long_encode(1, 1, mod.MAV_CMD_REQUEST_MESSAGE, 0,
+                                  float(mod.MAVLINK_MSG_ID_HEARTBEAT), 0, 0, 0, 0, 0, 0)
     return msg.pack(mav)
 
 

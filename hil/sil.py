@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import os
 import time
 from pathlib import Path
 
@@ -69,9 +70,9 @@ def build_library(gen_dir: Path, build: Path = BUILD) -> Path:
     lib = out_dir / "libtiltctl.so"
     if not lib.is_file():
         out_dir.mkdir(parents=True, exist_ok=True)
-        tmp = out_dir / "libtiltctl.so.tmp"
+        tmp = out_dir / f"libtiltctl.so.{os.getpid()}.tmp"  # unique, then an atomic rename
         compile_host_shared(srcs, tmp, include_dirs=[gen_dir, FIRMWARE])
-        tmp.replace(lib)
+        os.replace(tmp, lib)
     return lib
 
 

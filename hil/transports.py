@@ -66,6 +66,17 @@ def _install_handlers() -> None:
         _handlers_installed = True
 
 
+def _child_setup() -> None:
+    """In the child before exec: die with the parent (Linux PR_SET_PDEATHSIG), so that even a
+    SIGKILLed harness leaves no target process behind."""
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except Exception:  # pragma: no cover - non-Linux
+        pass
+
+
 def kill_group(proc: subprocess.Popen | None, grace: float = 1.0) -> int | None:
     """SIGTERM the process group, then SIGKILL after `grace` seconds; reap. Returns the exit code."""
     if proc is None:
@@ -139,7 +150,8 @@ class PtyTransport(Transport):
         self._stderr = open(stderr_path, "wb") if stderr_path else subprocess.DEVNULL
         try:
             self.proc = subprocess.Popen(cmd, stdin=slave, stdout=slave, stderr=self._stderr,
-                                         start_new_session=True, close_fds=True)
+                                         start_new_session=True, close_fds=True,
+                                         preexec_fn=_child_setup)
         finally:
             os.close(slave)
 
@@ -190,8 +202,10 @@ class QemuTransport(Transport):
 
     def __init__(self, elf: Path, icount: str | None = "shift=7,align=off,sleep=off",
                  machine: str = "mps2-an386", log_path: Path | None = None,
-                 connect_timeout: float = 10.0, extra: list[str] | None = None) -> None:
+                 connect_timeout: float = 10.0, extra: list[str] | None = None,
+                 spin: bool = False) -> None:
         super().__init__()
+        self.spin = spin
         if shutil.which(QEMU) is None:
             raise TransportError(f"{QEMU} not found on PATH (apt-get install qemu-system-arm)")
         self._listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
@@ -199,7 +213,7 @@ class QemuTransport(Transport):
         self._listener.listen(1)
         port = self._listener.getsockname()[1]
         self.cmd = [QEMU, "-M", machine, "-cpu", "cortex-m4", "-kernel", str(elf),
-                    "-display", "none", "-monitor", "none", "-nodefaults",
+                    "-display", "none", "-monitor", "none", "-nodefaults", "-nic", "none",
                     "-serial", f"tcp:127.0.0.1:{port},nodelay=on",
                     "-semihosting-config", "enable=on,target=native"]
         if icount:
@@ -208,7 +222,8 @@ class QemuTransport(Transport):
         self.log_path = Path(log_path) if log_path else None
         self._log = open(self.log_path, "wb") if self.log_path else subprocess.DEVNULL
         self.proc = subprocess.Popen(self.cmd, stdin=subprocess.DEVNULL, stdout=self._log,
-                                     stderr=self._log, start_new_session=True, close_fds=True)
+                                     stderr=self._log, start_new_session=True, close_fds=True,
+                                     preexec_fn=_child_setup)
         self._listener.settimeout(0.1)
         deadline = time.monotonic() + connect_timeout
         self._sock = None
@@ -242,6 +257,22 @@ class QemuTransport(Transport):
             self._sock.setblocking(False)
 
     def read(self, timeout: float) -> bytes:
+        if self.spin:
+            # Busy-wait: QEMU hands input to the guest one byte per main-loop iteration and a busy
+            # host wakes its threads faster (TARGET.md: 1.3 ms vs 8-12 ms round trips).
+            deadline = time.monotonic() + timeout
+            while True:
+                try:
+                    data = self._sock.recv(65536)
+                    if not data:
+                        return b""
+                    return data
+                except (BlockingIOError, InterruptedError):
+                    pass
+                except OSError:
+                    return b""
+                if time.monotonic() >= deadline:
+                    return b""
         r, _, _ = select.select([self._sock], [], [], max(0.0, timeout))
         if not r:
             return b""

@@ -192,8 +192,9 @@ def stage_direct(ctx: Context) -> Section:
         res, _ = sim.simulate(ctrl, [trajectory.maneuver(1)], [1], fly, log_every=10, progress=ctx.progress)
         r = res[0]
         p = PAPER_DIRECT[arch]
-        rows.append([arch, p[0], m["epochs"], p[1], m["params"], p[2], m["mae"]["train"]["mae"], p[3],
-                     m["mae"]["test"]["mae"], "diverged at %.2f s" % r.t_diverge if r.diverged else "no", r.tt_mae])
+        mae = m["mae"]["direct"]
+        rows.append([arch, p[0], m["epochs"]["direct"], p[1], m["params"]["direct"], p[2], mae["train"]["mae"], p[3],
+                     mae["test"]["mae"], "diverged at %.2f s" % r.t_diverge if r.diverged else "no", r.tt_mae])
         data[arch] = {"train": m, "flight": r.summary()}
         logs.append(r.log)
         labels.append(f"direct {arch}")

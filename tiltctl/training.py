@@ -148,6 +148,9 @@ def _fit(params, loss_fn, n_train: int, val_fn, state_fn, *, seed: int, lr: floa
     opt = torch.optim.Adam(params, lr=lr, weight_decay=weight_decay)
     sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, mode="min", factor=plateau_factor,
                                                        patience=plateau_patience, min_lr=lr_min)
+    if train_mode:
+        train_mode(False)
+    initial_val = float(val_fn())
     best, best_state, best_epoch, hist_train, hist_val = math.inf, state_fn(), 0, [], []
     epochs = _progress(range(max_epochs), progress, desc)
     epoch = -1
@@ -179,7 +182,7 @@ def _fit(params, loss_fn, n_train: int, val_fn, state_fn, *, seed: int, lr: floa
             break
     if progress and hasattr(epochs, "close"):
         epochs.close()
-    return {"epochs": epoch + 1, "best_epoch": best_epoch + 1, "best_val_loss": best,
+    return {"epochs": epoch + 1, "best_epoch": best_epoch + 1, "best_val_loss": best, "initial_val_loss": initial_val,
             "final_lr": opt.param_groups[0]["lr"], "history_train": hist_train, "history_val": hist_val,
             "stopped_early": epoch + 1 < max_epochs}, best_state
 
@@ -400,7 +403,8 @@ def train_pdp(arch: str, dataset, out_dir=None, *, seed: int = 0, targets: str =
         "mae": mae, "epochs": epochs, "wall_s": wall,
         "best_epoch": {w: f["best_epoch"] for w, f in fits.items()},
         "final_lr": {w: f["final_lr"] for w, f in fits.items()},
-        "history": {w: {"train": f["history_train"], "validation": f["history_val"]} for w, f in fits.items()},
+        "history": {w: {"train": f["history_train"], "validation": f["history_val"],
+                        "initial_validation": f["initial_val_loss"]} for w, f in fits.items()},
         "config": dict(cfg, threads=nthreads),
     }
     if out_dir is not None:
@@ -478,7 +482,8 @@ def train_direct(arch: str, dataset, out_dir=None, *, seed: int = 0, max_epochs:
               "params": {"direct": count_params(net)}, "n_samples": {s: len(sp[s]["x"]) for s in SPLITS},
               "mae": {"direct": mae}, "epochs": {"direct": fit["epochs"]}, "wall_s": {"direct": wall},
               "best_epoch": {"direct": fit["best_epoch"]},
-              "history": {"direct": {"train": fit["history_train"], "validation": fit["history_val"]}},
+              "history": {"direct": {"train": fit["history_train"], "validation": fit["history_val"],
+                                     "initial_validation": fit["initial_val_loss"]}},
               "config": dict(cfg, threads=nthreads)}
     if out_dir is not None:
         config = dict(result["config"], seed=seed, half_data=half_data, quick=quick)

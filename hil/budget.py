@@ -1,0 +1,217 @@
+"""Resource budget of the M4F firmware: flash, RAM, worst-case stack, per-step instructions.
+
+    from hil.budget import check_budget
+    report = check_budget(elf, step_costs=result.cost)      # -> dict with "ok"
+
+* flash = .isr_vector + .text + .ARM.exidx/.extab + .data (load image), RAM = .data + .bss + .stack
+  (the linker script's reservation), from ``arm-none-eabi-size -A``.
+* worst-case stack: the ``.su``/``.ci`` files that ``-fstack-usage -fcallgraph-info=su`` leave next to
+  the objects are joined into one call graph; the deepest path from each root (Reset_Handler) plus the
+  deepest exception handler path and an exception frame. Recursion, unreviewed indirect calls,
+  dynamic frames and functions without stack data are errors (the bound would not be sound).
+* per-step instructions: max, p99, median of a run's TILT_STEP_OUT.cost (QEMU -icount).
+The limits and their reasons are in hil/budget_m4f.json.
+
+CLI: ``python -m hil.budget build/fw/<key>/m4f/tiltfw.elf [--costs costs.npy] [--json]``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+DEFAULT_BUDGET = HERE / "budget_m4f.json"
+SIZE = "arm-none-eabi-size"
+
+FLASH_SECTIONS = (".isr_vector", ".text", ".ARM.exidx", ".ARM.extab", ".rodata", ".data")
+RAM_SECTIONS = (".data", ".bss", ".stack")
+
+
+class BudgetError(RuntimeError):
+    pass
+
+
+def load_budget(path: Path = DEFAULT_BUDGET) -> dict:
+    return json.loads(Path(path).read_text())
+
+
+def elf_sections(elf: Path) -> dict[str, int]:
+    if shutil.which(SIZE) is None:
+        raise BudgetError(f"{SIZE} not found on PATH")
+    out = subprocess.run([SIZE, "-A", str(elf)], capture_output=True, text=True, check=True).stdout
+    secs = {}
+    for line in out.splitlines():
+        parts = line.split()
+        if len(parts) >= 3 and parts[0].startswith(".") and parts[1].isdigit():
+            secs[parts[0]] = int(parts[1])
+    return secs
+
+
+def memory_usage(elf: Path) -> dict:
+    s = elf_sections(elf)
+    flash = sum(s.get(n, 0) for n in FLASH_SECTIONS)
+    ram = sum(s.get(n, 0) for n in RAM_SECTIONS)
+    return {"flash_bytes": flash, "ram_bytes": ram, "text_bytes": s.get(".text", 0) + s.get(".isr_vector", 0),
+            "data_bytes": s.get(".data", 0), "bss_bytes": s.get(".bss", 0),
+            "stack_reserved_bytes": s.get(".stack", 0), "sections": s}
+
+
+_NODE = re.compile(r'node: \{ title: "([^"]+)" label: "([^"]*)"')
+_EDGE = re.compile(r'edge: \{ sourcename: "([^"]+)" targetname: "([^"]+)"')
+_BYTES = re.compile(r"\\n(\d+) bytes \(([a-z,]+)\)")
+
+
+def load_callgraph(obj_dir: Path) -> tuple[dict, dict]:
+    """(frames, edges): frames[title] = (bytes, qualifier); edges[title] = set of callee titles.
+    Local functions are titled 'file.c:name', global ones by their name."""
+    frames: dict[str, tuple[int, str]] = {}
+    edges: dict[str, set[str]] = {}
+    ci_files = sorted(Path(obj_dir).glob("*.ci"))
+    if not ci_files:
+        raise BudgetError(f"no .ci call-graph files in {obj_dir} (build with -fcallgraph-info=su)")
+    for ci in ci_files:
+        for line in ci.read_text().splitlines():
+            m = _NODE.match(line)
+            if m:
+                b = _BYTES.search(m.group(2))
+                if b:
+                    frames[m.group(1)] = (int(b.group(1)), b.group(2))
+                continue
+            m = _EDGE.match(line)
+            if m:
+                edges.setdefault(m.group(1), set()).add(m.group(2))
+    return frames, edges
+
+
+def stack_analysis(obj_dir: Path, budget: dict) -> dict:
+    frames, edges = load_callgraph(obj_dir)
+    for src, dsts in budget.get("asm_edges", {}).items():
+        edges.setdefault(src, set()).update(dsts)
+    external = budget.get("external_stack_bytes", {})
+    allowed = budget.get("allowed_indirect_calls", {})
+    errors: list[str] = []
+    warnings: list[str] = []
+    memo: dict[str, tuple[int, list[str]]] = {}
+
+    def frame(fn: str) -> int:
+        if fn in frames:
+            size, qual = frames[fn]
+            if qual != "static" and "bounded" not in qual:
+                errors.append(f"{fn}: dynamic stack frame ({qual})")
+            return size
+        name = fn.split(":")[-1]
+        if name in external:
+            return int(external[name])
+        errors.append(f"{fn}: no stack information (not built with -fstack-usage, not in external_stack_bytes)")
+        return 0
+
+    def deepest(fn: str, path: tuple[str, ...]) -> tuple[int, list[str]]:
+        if fn in path:
+            errors.append("recursion: " + " -> ".join(path[path.index(fn):] + (fn,)))
+            return 0, [fn]
+        if fn in memo:
+            return memo[fn]
+        best, best_path = 0, []
+        for callee in sorted(edges.get(fn, ())):
+            if callee == "__indirect_call":
+                short = fn.split(":")[-1]
+                if short in allowed or fn in allowed:
+                    warnings.append(f"{fn}: indirect call accepted ({allowed.get(short, allowed.get(fn))})")
+                else:
+                    errors.append(f"{fn}: indirect call (stack bound unknown)")
+                continue
+            d, p = deepest(callee, path + (fn,))
+            if d > best:
+                best, best_path = d, p
+        res = (frame(fn) + best, [fn] + best_path)
+        memo[fn] = res
+        return res
+
+    roots = {}
+    for r in budget.get("roots", ["Reset_Handler"]):
+        if r not in frames:
+            errors.append(f"root {r} not found in the call graph")
+            continue
+        roots[r] = deepest(r, ())
+    exc = {}
+    for r in budget.get("exception_roots", []):
+        if r in frames:
+            exc[r] = deepest(r, ())
+    main_depth = max((d for d, _ in roots.values()), default=0)
+    exc_depth = max((d for d, _ in exc.values()), default=0)
+    total = main_depth + (exc_depth + int(budget.get("exception_frame_bytes", 104)) if exc else 0)
+    worst_root = max(roots.items(), key=lambda kv: kv[1][0])[1][1] if roots else []
+    return {"stack_bytes": total, "thread_stack_bytes": main_depth, "exception_stack_bytes": exc_depth,
+            "worst_path": worst_root, "errors": sorted(set(errors)), "warnings": sorted(set(warnings))}
+
+
+def step_stats(costs) -> dict:
+    c = np.asarray(costs, dtype=np.float64).reshape(-1)
+    if c.size == 0:
+        return {"n": 0}
+    return {"n": int(c.size), "max": int(c.max()), "p99": float(np.percentile(c, 99)),
+            "median": float(np.median(c)), "mean": float(c.mean()), "min": int(c.min())}
+
+
+def check_budget(elf: Path, budget_path: Path = DEFAULT_BUDGET, step_costs=None,
+                 obj_dir: Path | None = None) -> dict:
+    """All checks against the budget file -> dict with ok, the figures, and every failed check."""
+    elf = Path(elf)
+    budget = load_budget(budget_path)
+    mem = memory_usage(elf)
+    stack = stack_analysis(obj_dir or elf.parent / "obj", budget)
+    checks = []
+
+    def check(name, value, limit):
+        checks.append({"name": name, "value": value, "limit": limit,
+                       "ok": value is not None and value <= limit})
+
+    check("flash_bytes", mem["flash_bytes"], budget["flash_bytes_max"])
+    check("ram_bytes", mem["ram_bytes"], budget["ram_bytes_max"])
+    check("stack_bytes", stack["stack_bytes"], min(budget["stack_bytes_max"], mem["stack_reserved_bytes"]
+                                                   or budget["stack_bytes_max"]))
+    steps = step_stats(step_costs) if step_costs is not None else {"n": 0}
+    if steps["n"]:
+        check("step_instructions_max", steps["max"], budget["step_instructions_max"])
+        check("step_instructions_p99", steps["p99"], budget["step_instructions_p99_max"])
+    cycles_per_period = budget["clock_hz"] / budget["loop_hz"]
+    ok = all(c["ok"] for c in checks) and not stack["errors"]
+    return {"ok": ok, "flash_bytes": mem["flash_bytes"], "ram_bytes": mem["ram_bytes"],
+            "stack_bytes": stack["stack_bytes"], "step_instructions_max": steps.get("max"),
+            "step_instructions_p99": steps.get("p99"), "step_instructions_median": steps.get("median"),
+            "cycles_per_period": cycles_per_period,
+            "step_period_fraction_at_1_cpi": (steps["max"] / cycles_per_period) if steps["n"] else None,
+            "memory": mem, "stack": stack, "steps": steps, "checks": checks,
+            "failed": [c["name"] for c in checks if not c["ok"]] + stack["errors"]}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description="Check the M4F firmware against hil/budget_m4f.json")
+    ap.add_argument("elf", type=Path)
+    ap.add_argument("--budget", type=Path, default=DEFAULT_BUDGET)
+    ap.add_argument("--costs", type=Path, help=".npy file of per-step instruction counts")
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args(argv)
+    costs = np.load(a.costs) if a.costs else None
+    rep = check_budget(a.elf, a.budget, costs)
+    if a.json:
+        print(json.dumps(rep, default=str))
+    else:
+        for c in rep["checks"]:
+            print(f"{'ok  ' if c['ok'] else 'FAIL'} {c['name']}: {c['value']} <= {c['limit']}")
+        for e in rep["stack"]["errors"]:
+            print(f"FAIL stack: {e}")
+        print("worst stack path:", " -> ".join(rep["stack"]["worst_path"]))
+        print("budget", "ok" if rep["ok"] else "FAILED")
+    return 0 if rep["ok"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,39 @@
+"""The bit-for-bit comparator."""
+from __future__ import annotations
+
+import numpy as np
+
+from hil.compare import compare_bits
+
+
+def test_identical_runs_are_bit_exact():
+    a = np.random.default_rng(0).standard_normal((100, 8)).astype(np.float32)
+    r = compare_bits(a, a.copy())
+    assert r["bit_exact"] and r["mismatches"] == 0 and r["first"] is None
+
+
+def test_reports_first_mismatch_with_hex_bits():
+    a = np.zeros((5, 8), np.float32)
+    b = a.copy()
+    b[3, 6] = np.nextafter(np.float32(0), np.float32(1))
+    b[4, 0] = 1.0
+    r = compare_bits(a, b)
+    assert not r["bit_exact"] and r["mismatches"] == 2
+    assert r["first"] == {"step": 3, "field": "beta2", "a": 0.0, "b": float(b[3, 6]),
+                          "a_hex": "0x00000000", "b_hex": "0x00000001"}
+
+
+def test_signed_zero_and_nan_payloads_are_compared_by_bits():
+    a = np.array([[0.0], [np.nan]], np.float32)
+    b = np.array([[-0.0], [np.nan]], np.float32)
+    r = compare_bits(a, b)
+    assert r["mismatches"] == 1 and r["first"]["b_hex"] == "0x80000000"
+    c = np.frombuffer(np.array([0x7FC00000, 0x7FC00001], np.uint32).tobytes(), np.float32).reshape(2, 1)
+    d = np.frombuffer(np.array([0x7FC00000, 0x7FC00000], np.uint32).tobytes(), np.float32).reshape(2, 1)
+    assert compare_bits(c, d)["mismatches"] == 1
+
+
+def test_length_difference_is_not_bit_exact():
+    a = np.zeros((5, 8), np.float32)
+    r = compare_bits(a, a[:4])
+    assert r["mismatches"] == 0 and not r["bit_exact"] and r["steps_compared"] == 4
