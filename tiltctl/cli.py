@@ -175,6 +175,12 @@ def cmd_hil(args) -> dict:
     return hil_run.run(args, traj, ch)
 
 
+def cmd_budget(args) -> dict:
+    from . import hil_run
+    traj, ch = flight_setup(args)
+    return hil_run.run_budget(args, traj, ch)
+
+
 def cmd_reproduce(args) -> dict:
     from . import reproduce
     return reproduce.run(Path(args.out), quick=args.quick, progress=not args.no_progress)
@@ -257,6 +263,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--port", metavar="DEV", help="a real board's serial port instead of the emulator")
     p.add_argument("--baud", type=int, default=921600, help="serial baud rate with --port (default 921600)")
     p.add_argument("--tlog", metavar="FILE", help="record the link as a .tlog (default build/hil/<target>.tlog)")
+    add_flight_args(p, duration=20.0)
+
+    p = add("budget", cmd_budget, "check flash, RAM, stack and per-step instructions against the budget",
+            "Build the Cortex-M4F firmware with the controller, read flash and RAM from the ELF, bound the stack "
+            "over the call graph (-fstack-usage), fly a whole flight under QEMU -icount for exact per-step "
+            "instruction counts, and compare everything with the budget file (hil/budget_m4f.json: 168 MHz, "
+            "1 kHz, 1 MiB flash, 192 KiB RAM, ...). Exit status 1 when a limit is crossed.")
+    p.add_argument("--target", choices=("m4f",), default="m4f", help="the target (m4f: QEMU mps2-an386)")
+    p.add_argument("--model", metavar="DIR", help="trained PDP model directory (default build/models/pdp-lstm)")
+    p.add_argument("--exact", action="store_true", help="the exact-model controller C (no networks)")
+    p.add_argument("--gen", metavar="DIR", help="an already exported controller directory")
+    p.add_argument("--budget", metavar="FILE", help="budget file (default hil/budget_m4f.json)")
+    p.add_argument("--plot", metavar="FILE", help="plot of per-step instructions over the flight (PNG)")
     add_flight_args(p, duration=20.0)
 
     p = add("reproduce", cmd_reproduce, "the main job: the whole pipeline on its defaults, one report",

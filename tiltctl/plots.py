@@ -78,3 +78,19 @@ def bar_figure(names, values, path, ylabel: str, title: str = "", log: bool = Tr
     ax.grid(alpha=0.3, axis="y")
     fig.tight_layout()
     return _save(fig, path)
+
+
+def cost_figure(t, cost, path, checks=(), title: str = "") -> Path:
+    """Per-step instruction counts over a flight, with the budget limit."""
+    fig, ax = plt.subplots(figsize=(9, 3.2))
+    ax.plot(t, cost, lw=0.6)
+    for c in checks:
+        if c["name"] == "step_instructions_max":
+            ax.axhline(c["limit"], color="r", ls="--", lw=1, label=f"budget {c['limit']}")
+            ax.legend(fontsize=8)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("instructions per step")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, path)

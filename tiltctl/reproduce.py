@@ -266,8 +266,60 @@ def stage_learned_plant(ctx: Context) -> Section:
     return Section("The learned model as a simulator", md, data)
 
 
+class _HilArgs:
+    """The options of `tiltctl hil` for one run from the report."""
+
+    def __init__(self, **kw):
+        self.gen, self.exact, self.model, self.port, self.baud, self.tlog, self.json = None, False, None, None, 921600, None, True
+        self.seed, self.duration, self.plot, self.budget = 1, 20.0, None, None
+        self.__dict__.update(kw)
+
+
+def stage_codegen_hil(ctx: Context) -> Section:
+    """Export the LSTM neural SMC to C, fly it at SIL, PIL-host and PIL-M4F, check the budget."""
+    from codegen.cli import export
+    from . import hil_run
+    model = ctx.out / "models" / "pdp-lstm"
+    gen = ctx.out / "gen" / "pdp-lstm"
+    man = export(model, gen)
+    dur = 2.0 if ctx.quick else 20.0
+    traj = trajectory.maneuver(5)
+    rows, data = [], {"manifest": {k: man.get(k) for k in ("flash_const_bytes", "ram_bytes", "nets")}}
+    for label, ch in (("nominal", Challenges()), ("challenged", Challenges.parse(None, all_on=True))):
+        for target in ("sil", "host", "m4f"):
+            args = _HilArgs(gen=str(gen), target=target, duration=dur, tlog=str(ctx.out / "hil" / f"{target}_{label}.tlog"))
+            r = hil_run.run(args, traj, ch)
+            if target == "sil":
+                mil = r.get("mil_tt_mae")
+                rows.append([label, "SIL (in-process)", "reference", r["tt_mae"], mil,
+                             f"{100 * abs(r['tt_mae'] - mil) / mil:.4f} %" if mil else "-",
+                             r["command_difference"]["max_rel_w"] if "command_difference" in r else None,
+                             r["steps_per_s"], None])
+            else:
+                rows.append([label, "PIL-host (pty)" if target == "host" else "PIL-M4F (QEMU)",
+                             f"{'yes' if r['bit_exact'] else 'NO'} ({r['mismatches']} mismatches)", r["tt_mae"], None, "-",
+                             None, r["steps_per_s"], r.get("step_instructions_max")])
+            data[f"{target}_{label}"] = {k: v for k, v in r.items() if k not in ("link_status",)}
+    bargs = _HilArgs(gen=str(gen), duration=dur, plot=ctx.out / "m4f_step_instructions.png")
+    b = hil_run.run_budget(bargs, traj, Challenges())
+    data["budget"] = b
+    md = (f"`tiltctl export` of the LSTM PDP (nets through ONNX, law through CasADi, float32, fixed size), then "
+          f"the test trajectory for {dur:g} s at each level. SIL is compared with the Python design (MIL: TT-MAE "
+          "and the per-step command difference at the inputs the C saw, relative for w); PIL-host and PIL-M4F "
+          "are compared with SIL bit for bit, every command of every step.\n\n"
+          + table(["plant", "level", "bit-exact vs SIL", "TT-MAE", "MIL TT-MAE", "SIL vs MIL", "max rel. w diff",
+                   "lockstep steps/s", "M4F instructions/step (max)"], rows)
+          + "\n\nBudget (`tiltctl budget --target m4f`, hil/budget_m4f.json):\n\n"
+          + table(["check", "value", "limit", "ok"], [[c["name"], c["value"], c["limit"], "yes" if c["ok"] else "NO"]
+                                                     for c in b["checks"]])
+          + f"\n\nMedian {b['step_instructions_median']:.0f} instructions per step "
+            f"({100 * b['step_period_fraction_at_1_cpi']:.1f} % of a 1 kHz period at 168 MHz and 1 instruction per cycle; "
+            "QEMU counts instructions, not cycles).\n\n![per-step instructions](m4f_step_instructions.png)\n")
+    return Section("Generated C in the loop: SIL, PIL-host, PIL-M4F, budget", md, data)
+
+
 STAGES = [stage_mil, stage_data, stage_train_pdp, stage_neural_smc, stage_direct, stage_flight_logs,
-          stage_learned_plant]
+          stage_learned_plant, stage_codegen_hil]
 
 
 def _write_atomic(path: Path, text: str) -> None:

@@ -54,7 +54,7 @@ CONST_REL = 1e-8        # a label column with std <= CONST_REL * (largest column
 PDP_DEFAULTS = dict(lr=None, lr_min=1e-5, batch_size=256, max_epochs=2000, patience=200,
                     plateau_patience=30, plateau_factor=0.5, weight_decay=0.0, window=16)
 PDP_LR = {"mlp": 5e-3, "lstm": 1e-2}          # lr=None: the per-arch default
-PDP_QUICK = dict(max_epochs=60, patience=60, plateau_patience=10)
+PDP_QUICK = dict(max_epochs=100, patience=100, plateau_patience=10)
 DIRECT_DEFAULTS = dict(lr=1e-3, lr_min=1e-5, batch_size=128, max_epochs=300, patience=40,
                        plateau_patience=15, plateau_factor=0.5, kernel_l2=1e-5)
 DIRECT_QUICK = dict(max_epochs=5, patience=5, plateau_patience=3)
@@ -387,6 +387,22 @@ def train_pdp(arch: str, dataset, out_dir=None, *, seed: int = 0, targets: str =
                 s: _mae_report(np.broadcast_to(lab_tr.mean(0), sp[s][key].reshape(len(sp[s][key]), -1).shape),
                                sp[s][key].reshape(len(sp[s][key]), -1), ref_std, mask)["mae_norm"]
                 for s in SPLITS if key in sp[s]}
+    if targets == "structured":
+        # reference: the best constant model x_bar_ddot ~ a0 + G0 v (global least squares), which is
+        # also what the output scalings start from; the nets should beat it by a wide margin
+        g0m = g0.reshape(6, 8)
+        base = {"accel": {}}
+        for s in SPLITS:
+            acc0 = a0 + np.einsum("kj,nj->nk", g0m, sp[s]["v"])
+            base["accel"][s] = _mae_report(acc0, sp[s]["xbar_ddot"], spread, spread > 0)
+            if "a" in sp[s]:
+                ref_std, mask = _col_std(sp["train"]["a"])
+                base.setdefault("a", {})[s] = _mae_report(np.broadcast_to(a0, sp[s]["a"].shape), sp[s]["a"], ref_std, mask)
+            if "G" in sp[s]:
+                lab = sp[s]["G"].reshape(len(sp[s]["G"]), -1)
+                ref_std, mask = _col_std(sp["train"]["G"].reshape(len(sp["train"]["G"]), -1))
+                base.setdefault("G", {})[s] = _mae_report(np.broadcast_to(g0, lab.shape), lab, ref_std, mask)
+        mae["constant_model"] = base
     if all("v" in sp[s] and "xbar_ddot" in sp[s] for s in SPLITS):
         spread = sp["train"]["xbar_ddot"].std(0)
         mask = spread > 0

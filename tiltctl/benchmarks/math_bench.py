@@ -429,6 +429,71 @@ def accuracy_table(lib: VectorLib, n: int = 1_000_000) -> dict:
     return table
 
 
+# ---- exhaustive (optional, --exhaustive: about 30 minutes on two cores) ----------------------
+
+_CHUNK = 1 << 24
+_EXH_REFS = {
+    "tilt_expf": np.exp, "tilt_tanhf": np.tanh, "tilt_sinf": np.sin, "tilt_cosf": np.cos,
+    "tilt_sigmoidf": lambda v: 1.0 / (1.0 + np.exp(-v)),
+    "tilt_fourth_rootf": lambda v: np.sqrt(np.sqrt(v)),
+}
+
+
+def _bits(v: float) -> int:
+    return int(np.float32(v).view(np.uint32))
+
+
+# Every float (as [lo, hi) bit-pattern ranges) where the function is not trivially saturated.
+EXHAUSTIVE_RANGES = {
+    "tilt_tanhf": [(0, _bits(9.2))],
+    "tilt_sigmoidf": [(0, _bits(20.0)), (0x80000000, _bits(-110.0))],
+    "tilt_expf": [(0, _bits(89.0)), (0x80000000, _bits(-104.0))],
+    "tilt_sinf": [(0, _bits(131072.0) + 1)],
+    "tilt_cosf": [(0, _bits(131072.0) + 1)],
+    "tilt_fourth_rootf": [(0, 0x7F800000)],
+}
+
+
+def _exhaustive_chunk(args) -> tuple:
+    lib_path, fn, lo, hi = args
+    lib = VectorLib(Path(lib_path))
+    u = np.arange(lo, hi, dtype=np.uint64).astype(np.uint32)
+    x = u.view(np.float32)
+    with np.errstate(all="ignore"):
+        y = lib.call1(fn, x)
+        err = ulp_error(y, _EXH_REFS[fn](x.astype(np.float64)))
+    i = int(np.argmax(err))
+    monotone = True
+    if fn in ("tilt_tanhf", "tilt_sigmoidf", "tilt_expf"):  # bit order = value order per sign
+        monotone = bool(np.all(y[1:] >= y[:-1]) if lo < 0x80000000 else np.all(y[1:] <= y[:-1]))
+    odd = True
+    if fn in ("tilt_tanhf", "tilt_sinf"):
+        odd = bool(np.array_equal(lib.call1(fn, -x).view(np.uint32), (-y).view(np.uint32)))
+    return fn, float(err[i]), float(x[i]), monotone, odd
+
+
+def exhaustive_table(work_dir: Path, workers: int = 2, max_chunks: int | None = None) -> dict:
+    """Max ulp over every float of EXHAUSTIVE_RANGES (+ monotonicity / oddness per chunk)."""
+    from multiprocessing import Pool
+
+    lib = build_vector_lib(work_dir)
+    jobs = [(str(lib), fn, a, min(a + _CHUNK, hi)) for fn, ranges in EXHAUSTIVE_RANGES.items()
+            for lo, hi in ranges for a in range(lo, hi, _CHUNK)]
+    if max_chunks is not None:
+        jobs = jobs[::max(1, len(jobs) // max_chunks)][:max_chunks]
+    table: dict = {}
+    with Pool(workers) as pool:
+        for fn, err, worst, monotone, odd in pool.imap_unordered(_exhaustive_chunk, jobs):
+            row = table.setdefault(fn, {"max_ulp": 0.0, "worst_input": None, "monotone": True,
+                                        "odd_bitwise": True, "chunks": 0})
+            row["chunks"] += 1
+            if err > row["max_ulp"]:
+                row["max_ulp"], row["worst_input"] = err, worst
+            row["monotone"] &= monotone
+            row["odd_bitwise"] &= odd
+    return table
+
+
 # ---- cost ---------------------------------------------------------------------------------------
 
 def callgrind_instructions(exe: Path, tag: str, work_dir: Path) -> int:
@@ -469,6 +534,12 @@ def run() -> dict:
 
 
 def main() -> None:
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--exhaustive", action="store_true",
+                    help="also test every float input of the unary functions (about 30 min)")
+    args = ap.parse_args()
     res = run()
     cost = res["cost"]
     print("Host instructions per call (valgrind callgrind, x86-64 gcc -O2, net of the "
@@ -496,6 +567,14 @@ def main() -> None:
         worst = ", ".join(f"{v:.9g}" for v in row["worst_input"])
         print(f"{name:20s} {row['points']:9d} {row['max_ulp']:8.3f} {row['max_abs']:10.3e} "
               f"{row['max_rel']:10.3e}  {worst}")
+    if args.exhaustive:
+        with tempfile.TemporaryDirectory(prefix="tilt_math_exh_") as tmp:
+            table = exhaustive_table(Path(tmp))
+        print()
+        print("Exhaustive: every float input in EXHAUSTIVE_RANGES")
+        for name, row in table.items():
+            print(f"{name:20s} chunks {row['chunks']:4d} max ulp {row['max_ulp']:.3f} at "
+                  f"{row['worst_input']!r}  monotone {row['monotone']}  odd {row['odd_bitwise']}")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,123 @@
+"""Bad input on the Python side: every command names what is wrong and what to do, exits 2, prints no
+traceback; an interrupted write leaves no corrupt output behind."""
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from tiltctl import dataset
+
+TILTCTL = [sys.executable, "-m", "tiltctl.cli"]
+
+
+def run(*args, env=None):
+    proc = subprocess.run([*TILTCTL, *args], capture_output=True, text=True, env=env)
+    assert "Traceback" not in proc.stderr, proc.stderr
+    return proc
+
+
+@pytest.fixture(scope="module")
+def tiny_data(tmp_path_factory):
+    """A small real data set (4 s per maneuver), collected through the command."""
+    out = tmp_path_factory.mktemp("data")
+    proc = run("collect", "--out", str(out), "--duration", "4", "--no-progress", "--json")
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+def test_collect_writes_a_versioned_set(tiny_data):
+    ds = dataset.load(tiny_data)
+    assert ds.meta["format_version"] == dataset.FORMAT_VERSION
+    assert len(ds.arrays["t"]) == 5 * 40
+    assert set(ds.splits) == {"train", "validation", "test"}
+    assert len(ds.splits["train"]["t"]) == 3 * 40
+    np.testing.assert_allclose(ds.arrays["xbar_ddot"],
+                               ds.arrays["a"] + np.einsum("nij,nj->ni", ds.arrays["G"], ds.arrays["v"]), atol=1e-8)
+
+
+def test_data_set_of_another_version_or_with_missing_fields(tiny_data, tmp_path):
+    bad = tmp_path / "old"
+    bad.mkdir()
+    meta = json.loads((tiny_data / "dataset.json").read_text())
+    meta["format_version"] = 0
+    (bad / "dataset.json").write_text(json.dumps(meta))
+    (bad / "dataset.npz").write_bytes((tiny_data / "dataset.npz").read_bytes())
+    proc = run("train", "pdp", "--arch", "mlp", "--data", str(bad), "--quick")
+    assert proc.returncode == 2 and "format version 0" in proc.stderr and "re-collect" in proc.stderr
+    meta["format_version"] = dataset.FORMAT_VERSION
+    (bad / "dataset.json").write_text(json.dumps(meta))
+    with np.load(tiny_data / "dataset.npz") as z:
+        arrays = {k: z[k] for k in z.files if k != "G"}
+    np.savez(bad / "dataset.npz", **arrays)
+    proc = run("train", "pdp", "--arch", "mlp", "--data", str(bad), "--quick")
+    assert proc.returncode == 2 and "field(s) G missing" in proc.stderr
+    (bad / "dataset.npz").write_bytes(b"not a zip file")
+    proc = run("train", "pdp", "--arch", "mlp", "--data", str(bad), "--quick")
+    assert proc.returncode == 2 and "cannot be read" in proc.stderr
+
+
+def test_missing_data_and_model_dirs(tmp_path):
+    proc = run("train", "pdp", "--arch", "lstm", "--data", str(tmp_path / "none"))
+    assert proc.returncode == 2 and "tiltctl collect" in proc.stderr
+    proc = run("simulate", "--controller", "neural-smc", "--net", "mlp", "--model", str(tmp_path / "none"))
+    assert proc.returncode == 2 and str(tmp_path / "none") in proc.stderr
+    proc = run("export", "--model", str(tmp_path / "none"))
+    assert proc.returncode == 2 and "none" in proc.stderr
+    proc = run("export")
+    assert proc.returncode == 2 and "--model DIR is required" in proc.stderr
+
+
+def test_corrupt_and_truncated_model_dirs(tiny_data, tmp_path):
+    model = tmp_path / "m"
+    proc = run("train", "pdp", "--arch", "mlp", "--data", str(tiny_data), "--out", str(model), "--quick",
+               "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    proc = run("simulate", "--controller", "neural-smc", "--net", "mlp", "--model", str(model), "--duration", "0.5")
+    assert proc.returncode == 0, proc.stderr
+    weights = [p for p in model.iterdir() if p.suffix == ".pt"]
+    assert weights
+    weights[0].write_bytes(weights[0].read_bytes()[:100])          # truncated
+    proc = run("simulate", "--controller", "neural-smc", "--net", "mlp", "--model", str(model))
+    assert proc.returncode == 2 and weights[0].name in proc.stderr
+    (model / "model.json").write_text("{ not json")
+    proc = run("simulate", "--controller", "neural-smc", "--net", "mlp", "--model", str(model))
+    assert proc.returncode == 2 and "model.json" in proc.stderr
+
+
+@pytest.mark.parametrize("args, message", [
+    (["train", "pdp", "--arch", "transformer"], "mlp or lstm"),
+    (["train", "direct", "--arch", "mlp", "--targets", "structured"], "--targets applies to train pdp"),
+    (["train", "pdp", "--arch", "mlp", "--stateful"], "--stateful applies"),
+    (["simulate", "--controller", "neural-smc", "--net", "transformer"], "neural-smc takes one of mlp, lstm"),
+    (["simulate", "--servo-rate", "0"], "positive"),
+    (["collect", "--log-dt", "abc"], "expected a number"),
+    (["hil", "--target", "quantum"], "invalid choice"),
+])
+def test_bad_flag_values(args, message):
+    proc = run(*args)
+    assert proc.returncode == 2 and message in proc.stderr
+
+
+def test_absent_cross_compiler_and_emulator(tmp_path):
+    """With the cross tools off PATH the HIL commands say which tool is missing and how to get it."""
+    env = dict(os.environ)
+    env["PATH"] = os.path.dirname(sys.executable) + os.pathsep + "/usr/bin/false-dir"
+    proc = run("hil", "--target", "m4f", "--exact", "--duration", "0.1", env=env)
+    assert proc.returncode == 2
+    assert "not found" in proc.stderr and ("gcc" in proc.stderr or "qemu" in proc.stderr or "make" in proc.stderr)
+
+
+def test_interrupted_save_leaves_no_corrupt_data_set(tiny_data, tmp_path, monkeypatch):
+    ds = dataset.load(tiny_data)
+    out = tmp_path / "set"
+
+    def boom(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(np, "savez_compressed", boom)
+    with pytest.raises(KeyboardInterrupt):
+        dataset.save(ds, out)
+    assert not (out / "dataset.npz").exists() and not (out / "dataset.json").exists()
