@@ -97,13 +97,15 @@ def test_saturation_status():
     assert status[0] == STATUS_SATURATED and np.max(u[0, :4]) == pytest.approx(NOMINAL.w_max)
 
 
-def test_tracking_nominal_and_challenged_short():
-    """Short flights (the full-length acceptance runs are in the README and the reproduce report)."""
-    trajs = [trajectory.maneuver(5)] * 2
-    res, _ = sim.simulate(SMC(), trajs, [1, 2], 15.0, Challenges.parse(None, all_on=True))
+def test_tracking_all_maneuvers_and_seeds():
+    """The five maneuvers on the challenged plant, seeds 1-5, through the start-from-rest transient
+    (20 s; the 100 s acceptance figures are in the reproduce report), and the nominal test trajectory."""
+    trajs = [trajectory.maneuver(m) for m in range(1, 6) for _ in range(5)]
+    seeds = [s for _ in range(1, 6) for s in range(1, 6)]
+    res, _ = sim.simulate(SMC(), trajs, seeds, 20.0, Challenges.parse(None, all_on=True))
     for r in res:
-        assert not r.diverged and r.tt_mae < 0.05
-    res, _ = sim.simulate(SMC(), trajs[:1], [1], 15.0)
+        assert not r.diverged and r.tt_mae < 0.05, (r.trajectory, r.seed, r.tt_mae)
+    res, _ = sim.simulate(SMC(), [trajectory.maneuver(5)], [1], 20.0)
     assert not res[0].diverged and res[0].tt_mae < 0.01
     assert res[0].tt_mae_axes[3] < 1e-4   # attitude converges fast
 

@@ -6,10 +6,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from .params import NOMINAL
-from .smc import SMC, STATUS_OK, Gains
+from .smc import SMC, Gains
 
 CONTROLLERS = ("smc", "neural-smc", "direct")
 PDP_NETS = ("mlp", "lstm")
@@ -47,28 +45,6 @@ def neural_source(model_dir, stateful: bool | None = None):
     return SymbolicPDPSource(net_a, net_g, name)
 
 
-class DirectNetController:
-    """A direct input-output network [x_bar, x_bar_d] -> u flown in closed loop (the paper's
-    section IV). Its commands go to the plant as they are (the plant clips rotor speeds)."""
-
-    def __init__(self, net, meta: dict):
-        import torch
-        self.net = net.double().eval()
-        self.meta = meta
-        self.name = f"direct-{meta.get('arch')}"
-        self._torch = torch
-
-    def reset(self, batch: int = 1) -> None:
-        pass
-
-    def command(self, x, ref):
-        from .direct_nets import direct_inputs
-        with self._torch.no_grad():
-            u = self.net(self._torch.from_numpy(np.ascontiguousarray(direct_inputs(x, ref[:, :6])))).numpy()
-        b = x.shape[0]
-        return u, np.full(b, STATUS_OK, dtype=np.int32), np.zeros((b, 6))
-
-
 def make(controller: str, net: str | None = None, model_dir=None, gains: Gains | None = None):
     if controller == "smc":
         return SMC(gains=gains, params=NOMINAL)
@@ -81,6 +57,5 @@ def make(controller: str, net: str | None = None, model_dir=None, gains: Gains |
     model_dir = Path(model_dir) if model_dir else default_model_dir(controller, net)
     if controller == "neural-smc":
         return SMC(source=neural_source(model_dir), gains=gains, params=NOMINAL)
-    from .modeldir import load_direct
-    dnet, meta = load_direct(model_dir)
-    return DirectNetController(dnet, meta)
+    from .direct_nets import DirectController
+    return DirectController.from_dir(model_dir)

@@ -38,7 +38,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from .nets import _Scaled, count_params
+from .nets import KerasLSTM, _Scaled, count_params
 
 DIRECT_ARCHS = ("mlp", "lstm", "transformer")
 N_IN, N_OUT = 12, 8
@@ -60,27 +60,6 @@ class DirectMLP(_Scaled):
         return self.layers[-1](z)
 
 
-class _KerasLSTMLayer(nn.Module):
-    """One LSTM layer, single bias per gate, gate order i, f, g, o (as ``nets.KerasLSTM``)."""
-
-    def __init__(self, n_in: int, hidden: int):
-        super().__init__()
-        self.n_in, self.hidden_size = n_in, hidden
-        self.weight_ih = nn.Parameter(torch.empty(4 * hidden, n_in))
-        self.weight_hh = nn.Parameter(torch.empty(4 * hidden, hidden))
-        self.bias = nn.Parameter(torch.zeros(4 * hidden))
-        nn.init.xavier_uniform_(self.weight_ih)
-        nn.init.orthogonal_(self.weight_hh)
-        with torch.no_grad():
-            self.bias[hidden:2 * hidden] = 1.0
-
-    def cell(self, x, h, c):
-        gates = x @ self.weight_ih.T + h @ self.weight_hh.T + self.bias
-        i, f, g, o = gates.chunk(4, dim=-1)
-        c = torch.sigmoid(f) * c + torch.sigmoid(i) * torch.tanh(g)
-        return torch.sigmoid(o) * torch.tanh(c), c
-
-
 class DirectLSTM(_Scaled):
     """LSTM(128) -> LSTM(128) -> LSTM(64) -> Dense(64, ReLU) -> Dense(8) on length-1 sequences."""
 
@@ -88,7 +67,7 @@ class DirectLSTM(_Scaled):
         super().__init__(N_IN, N_OUT)
         self.lstm_sizes, self.dense_sizes, self.p_drop = tuple(lstm_sizes), tuple(dense), float(dropout)
         ins = (N_IN, *lstm_sizes[:-1])
-        self.lstms = nn.ModuleList(_KerasLSTMLayer(a, b) for a, b in zip(ins, lstm_sizes))
+        self.lstms = nn.ModuleList(KerasLSTM(a, b) for a, b in zip(ins, lstm_sizes))
         sizes = (lstm_sizes[-1], *dense, N_OUT)
         self.layers = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:]))
 
@@ -183,7 +162,8 @@ def direct_inputs(x, xd):
 
 
 class DirectController:
-    """A trained direct controller for closed-loop flight: ``command(x (12,), xd (6,)) -> u (8,)``.
+    """A trained direct controller flown in closed loop, with the flight-controller interface of
+    tiltctl.controllers: ``reset(batch)``, ``command(x (B,12), ref (B,18)) -> (u (B,8), status, s)``.
 
     Runs a float64 copy of the net in eval mode (no dropout) under ``torch.no_grad()``.  The output is
     the network's raw u = [w1..w4, beta1..beta4]; no clipping (the plant applies its own limits).
@@ -196,6 +176,7 @@ class DirectController:
         import copy
         self.meta = meta or {}
         self.arch = self.meta.get("arch")
+        self.name = f"direct-{self.arch}"
         self.stateful = bool(stateful)
         if self.stateful and not isinstance(net, DirectLSTM):
             raise ValueError("stateful=True needs the LSTM direct controller")
@@ -208,20 +189,21 @@ class DirectController:
         net, meta = load_direct(model_dir)
         return cls(net, stateful=stateful, meta=meta)
 
-    def reset(self) -> None:
+    def reset(self, batch: int = 1) -> None:
         self._state = None
 
-    def command(self, x, xd):
-        x, xd = np.asarray(x, dtype=np.float64), np.asarray(xd, dtype=np.float64)
-        if x.shape != (12,) or xd.shape != (6,):
-            raise ValueError(f"x, xd: expected shapes (12,) and (6,), found {x.shape} and {xd.shape}")
-        z = torch.from_numpy(np.concatenate([x[:6], xd[:6]])[None, :])
+    def command(self, x, ref):
+        x, ref = np.asarray(x, dtype=np.float64), np.asarray(ref, dtype=np.float64)
+        if x.ndim != 2 or x.shape[1] != 12 or ref.shape[0] != x.shape[0] or ref.shape[1] < 6:
+            raise ValueError(f"x, ref: expected shapes (B, 12) and (B, 18), found {x.shape} and {ref.shape}")
+        z = torch.from_numpy(np.ascontiguousarray(direct_inputs(x, ref[:, :6])))
         with torch.no_grad():
             if self.stateful:
                 u, self._state = self.net.step(z, self._state)
             else:
                 u = self.net(z)
-        return u[0].numpy().copy()
+        b = x.shape[0]
+        return u.numpy().copy(), np.zeros(b, dtype=np.int32), np.zeros((b, 6))
 
 
 __all__ = ["DIRECT_ARCHS", "DirectController", "PAPER_PARAMS", "DirectMLP", "DirectLSTM", "DirectTransformer", "KerasMHA",

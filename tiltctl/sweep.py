@@ -67,8 +67,8 @@ RANGES = {   # name -> (flag, unit, lower bound, upper bound)
 }
 COLUMNS = ("seed", "level", "controller", "maneuver", "duration_s", "challenges", "wind_frac",
            "servo_rate_dps", "tt_mae", "tt_mae_axes", "diverged", "t_diverge", "steps", "wall_s",
-           "task_wall_s", "task_runs", "worker")
-TIMING_COLUMNS = ("wall_s", "task_wall_s", "worker")   # the only columns that differ between repeats
+           "task_wall_s", "task_cpu_s", "task_runs", "worker")
+TIMING_COLUMNS = ("wall_s", "task_wall_s", "task_cpu_s", "worker")   # the only columns that differ between repeats
 
 
 # ---------------------------------------------------------------------------------------- parsing
@@ -152,6 +152,14 @@ def _model_files(cfg: Config) -> dict:
     files = {p.name: p.read_bytes() for p in sorted(d.iterdir()) if p.is_file()}
     if "model.json" not in files:
         raise ValueError(f"--model: {d} has no model.json (not a tiltctl model directory)")
+    from .modeldir import read_meta
+    kind = "pdp" if cfg.controller == "neural-smc" else "direct"
+    try:
+        meta = read_meta(d, kind)
+    except ValueError as e:
+        raise ValueError(f"--model: {e}") from e
+    if cfg.net and meta.get("arch") != cfg.net:
+        raise ValueError(f"--model: {d} holds a {meta.get('arch')} model, not the --net {cfg.net} asked for")
     return files
 
 
@@ -264,14 +272,16 @@ def _challenges(spec: dict):
     return Challenges.parse(",".join(spec["challenges"]) or None, actuation_mode=spec.get("actuation_mode", "bias"))
 
 
-def _row(spec: dict, seed: int, values: dict, m: dict, wall: float, task_wall: float, n: int) -> dict:
+def _row(spec: dict, seed: int, values: dict, m: dict, wall: float, task_wall: float, n: int,
+         task_cpu: float) -> dict:
     ch = spec["challenges"]
     return {"seed": int(seed), "level": spec["level"], "controller": spec["label"], "maneuver": spec["maneuver"],
             "duration_s": float(spec["duration"]), "challenges": ",".join(ch),
             "wind_frac": values["wind_frac"], "servo_rate_dps": values["servo_rate_dps"],
             "tt_mae": float(m["tt_mae"]), "tt_mae_axes": [float(v) for v in m["tt_mae_axes"]],
             "diverged": bool(m["diverged"]), "t_diverge": None if m["t_diverge"] is None else float(m["t_diverge"]),
-            "steps": int(m["steps"]), "wall_s": float(wall), "task_wall_s": float(task_wall), "task_runs": int(n),
+            "steps": int(m["steps"]), "wall_s": float(wall), "task_wall_s": float(task_wall), "task_cpu_s": float(task_cpu),
+            "task_runs": int(n),
             "worker": f"{socket.gethostname()}:{os.getpid()}"}
 
 
@@ -298,7 +308,7 @@ def _values(spec: dict, seeds) -> list[dict]:
 def run_batch(spec: dict) -> list[dict]:
     """One task: the runs of spec["seeds"] -> one row per seed. The function both executors call."""
     from . import sim, trajectory
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     seeds = [int(s) for s in spec["seeds"]]
     traj = trajectory.maneuver(spec["maneuver"])
     ch = _challenges(spec)
@@ -311,11 +321,11 @@ def run_batch(spec: dict) -> list[dict]:
         plant = sweep_plant(ch, seeds, wind, servo)
         res, wall = sim.simulate(ctrl, [traj] * len(seeds), seeds, spec["duration"], ch, plant=plant,
                                  log_every=10 ** 9)
-        task_wall = time.perf_counter() - t0
+        task_wall, task_cpu = time.perf_counter() - t0, time.process_time() - c0
         for s, v, r in zip(seeds, vals, res):
             rows.append(_row(spec, s, v, {"tt_mae": r.tt_mae, "tt_mae_axes": r.tt_mae_axes, "diverged": r.diverged,
                                           "t_diverge": r.t_diverge, "steps": r.steps},
-                             wall / len(seeds), task_wall, len(seeds)))
+                             wall / len(seeds), task_wall, len(seeds), task_cpu))
         return rows
     from hil.plant_link import PlantLink, traj_dict
     from hil.sil import run_sil
@@ -334,8 +344,8 @@ def run_batch(spec: dict) -> list[dict]:
         m["steps"] = int(round(m["t_diverge"] / DT)) if m["diverged"] else n
         metrics.append(m)
         walls.append(time.perf_counter() - t1)
-    task_wall = time.perf_counter() - t0
-    return [_row(spec, s, v, m, w, task_wall, len(seeds)) for s, v, m, w in zip(seeds, vals, metrics, walls)]
+    task_wall, task_cpu = time.perf_counter() - t0, time.process_time() - c0
+    return [_row(spec, s, v, m, w, task_wall, len(seeds), task_cpu) for s, v, m, w in zip(seeds, vals, metrics, walls)]
 
 
 def run_one(spec: dict) -> dict:
@@ -357,6 +367,9 @@ def base_spec(cfg: Config) -> dict:
     if cfg.controller != "smc":
         spec["model_files"] = _model_files(cfg)
         spec["model_sha256"] = _model_hash(cfg)
+        arch = json.loads(spec["model_files"]["model.json"]).get("arch")
+        spec["net"] = cfg.net or arch
+        spec["label"] = f"{cfg.controller}-{spec['net']}"
     if cfg.level == "sil":
         from codegen.cli import export
         with tempfile.TemporaryDirectory(prefix="tiltctl-sweep-gen-") as tmp:
@@ -402,9 +415,14 @@ class _DaskPool:
         except ImportError as e:
             raise ValueError("--scheduler: the 'distributed' package is not installed") from e
         try:
-            self.client = Client(scheduler, timeout="20s")
+            self.client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError) as e:
             raise ValueError(f"--scheduler: cannot connect to {scheduler!r}: {e}") from e
+        try:
+            self.client.wait_for_workers(1, timeout=60)
+        except (OSError, TimeoutError) as e:
+            self.client.close()
+            raise ValueError(f"--scheduler: {scheduler!r} has no workers (waited 60 s)") from e
         self.workers = max(1, sum(w.get("nthreads", 1) for w in self.client.scheduler_info()["workers"].values()))
 
     def submit(self, fn, arg):
@@ -432,13 +450,13 @@ def make_executor(workers: int | None = None, scheduler: str | None = None):
 
 def _table(rows: list[dict], meta: dict):
     import pyarrow as pa
-    import pyarrow.parquet  # noqa: F401
     schema = pa.schema([("seed", pa.int64()), ("level", pa.string()), ("controller", pa.string()),
                         ("maneuver", pa.int64()), ("duration_s", pa.float64()), ("challenges", pa.string()),
                         ("wind_frac", pa.float64()), ("servo_rate_dps", pa.float64()), ("tt_mae", pa.float64()),
                         ("tt_mae_axes", pa.list_(pa.float64())), ("diverged", pa.bool_()),
                         ("t_diverge", pa.float64()), ("steps", pa.int64()), ("wall_s", pa.float64()),
-                        ("task_wall_s", pa.float64()), ("task_runs", pa.int64()), ("worker", pa.string())],
+                        ("task_wall_s", pa.float64()), ("task_cpu_s", pa.float64()), ("task_runs", pa.int64()),
+                        ("worker", pa.string())],
                        metadata={b"tiltctl.sweep": json.dumps(meta, sort_keys=True).encode()})
     rows = sorted(rows, key=lambda r: r["seed"])
     return pa.Table.from_pylist([{c: r.get(c) for c in COLUMNS} for r in rows], schema=schema)
@@ -485,7 +503,8 @@ def summarise(rows: list[dict]) -> dict:
 
 
 def format_table(s: dict, cfg: Config) -> str:
-    lines = [f"sweep: {cfg.controller}{'' if cfg.controller == 'smc' else '-' + (cfg.net or 'lstm')} at "
+    label = s.get("controller") or cfg.controller
+    lines = [f"sweep: {label} at "
              f"{cfg.level.upper()}, maneuver {cfg.maneuver}, {cfg.duration:g} s, challenges "
              f"{','.join(cfg.challenges) or 'none'}"
              + (f", wind {cfg.wind[0]:g}:{cfg.wind[1]:g} of weight" if cfg.wind else "")
@@ -502,6 +521,7 @@ def plot(rows: list[dict], path: Path, title: str) -> Path:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
     e = np.array([r["tt_mae"] for r in rows], dtype=float)
     div = np.array([bool(r["diverged"]) for r in rows])
     extra = [k for k in ("wind_frac", "servo_rate_dps")
@@ -512,6 +532,7 @@ def plot(rows: list[dict], path: Path, title: str) -> Path:
     ax.hist([e[~div], e[div]], bins=bins, stacked=True, label=["converged", "diverged"], color=["C0", "C3"])
     if e.min() > 0:
         ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("TT-MAE")
     ax.set_ylabel("runs")
     ax.legend()
@@ -522,6 +543,7 @@ def plot(rows: list[dict], path: Path, title: str) -> Path:
         ax.axvline(np.percentile(e, q), color="k", ls=ls, lw=0.8, label=f"p{q}")
     if e.min() > 0:
         ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("TT-MAE")
     ax.set_ylabel("fraction of runs")
     ax.legend()
@@ -548,11 +570,12 @@ def plot(rows: list[dict], path: Path, title: str) -> Path:
 
 def run(cfg: Config, seeds, out: Path, *, plot_path: Path | None = None, workers: int | None = None,
         scheduler: str | None = None, batch: int | None = None, fresh: bool = False,
-        progress: bool = True, executor=None, stop_after: int | None = None) -> dict:
+        progress: bool = True, executor=None, stop_after: int | None = None, make_plot: bool = True) -> dict:
     """Run (or resume) a campaign; returns the summary dict (``main_from_args`` keys).
 
     ``executor``: an already made executor (``make_executor``) to reuse (kept open);
-    ``stop_after``: stop after that many completed tasks (what an interruption leaves, for tests)."""
+    ``stop_after``: stop after that many completed tasks (what an interruption leaves, for tests);
+    ``make_plot``: False skips the figure (``plot`` is then None)."""
     from tqdm import tqdm
     t0 = time.perf_counter()
     seeds = [int(s) for s in seeds]
@@ -564,7 +587,10 @@ def run(cfg: Config, seeds, out: Path, *, plot_path: Path | None = None, workers
     meta = cfg.key()
     out = Path(out)
     rows, old_meta = ([], None) if fresh else read_results(out)
-    if rows and old_meta is not None and old_meta != meta:
+    if rows and old_meta is None:
+        raise ValueError(f"--out: {out} is not a tiltctl sweep results file (no sweep settings in its "
+                         "metadata); pass --fresh to overwrite it or choose another --out")
+    if rows and old_meta != meta:
         diff = sorted(k for k in set(meta) | set(old_meta) if meta.get(k) != old_meta.get(k))
         raise ValueError(f"--out: {out} holds a sweep with other settings ({', '.join(diff)}); "
                          "pass --fresh to overwrite it or choose another --out")
@@ -615,7 +641,7 @@ def run(cfg: Config, seeds, out: Path, *, plot_path: Path | None = None, workers
     selected = [r for r in rows if r["seed"] in set(seeds)]
     summ = summarise(selected)
     title = (f"{spec0['label']} at {cfg.level.upper()}, maneuver {cfg.maneuver}, {cfg.duration:g} s")
-    png = plot(selected, plot_path or out.with_suffix(".png"), title) if selected else None
+    png = plot(selected, plot_path or out.with_suffix(".png"), title) if selected and make_plot else None
     wall = time.perf_counter() - t0
     summ.update({"results_file": str(out), "plot": None if png is None else str(png), "wall_s": wall,
                  "runs_new": new_rows, "runs_resumed": len(seeds) - len(todo), "tasks": len(tasks),
@@ -631,8 +657,14 @@ def run(cfg: Config, seeds, out: Path, *, plot_path: Path | None = None, workers
 
 def scaling(level: str = "mil", runs: int = 40, duration: float = 1.0, batch: int = 5,
             durations=(2.0, 4.0, 8.0), cost_seeds: int = 10, progress: bool = True) -> dict:
-    """Throughput of the sweep with 1 and 2 local workers (same runs, warm pools), and the per-run
-    cost against flight duration (linear fit: wall per run = intercept + slope * duration)."""
+    """Throughput of the sweep with 1 and 2 local workers, and the per-run cost against flight duration.
+
+    Throughput: ``runs`` MIL runs of ``duration`` s in tasks of ``batch``, through ``run`` (dispatch,
+    results and parquet checkpoints included, no figure) on a pool whose workers were started and
+    warmed up first; runs/s = runs / that wall. The worker CPU seconds per run are reported beside it:
+    when they stay flat while the 2-worker ratio falls short of 2, the cores were busy with other work.
+    Cost vs duration: one task of ``cost_seeds`` flights per duration in this process; wall per run
+    fitted by least squares as intercept + slope * duration (with R^2)."""
     cfg = Config(level=level, duration=duration)
     spec0 = base_spec(cfg)
     seeds = list(range(1, runs + 1))
@@ -645,11 +677,19 @@ def scaling(level: str = "mil", runs: int = 40, duration: float = 1.0, batch: in
             for f in warm:
                 f.result()
             with tempfile.TemporaryDirectory(prefix="tiltctl-scaling-") as tmp:
-                res = run(cfg, seeds, Path(tmp) / "s.parquet", batch=batch, executor=ex, progress=progress)
+                res = run(cfg, seeds, Path(tmp) / "s.parquet", batch=batch, executor=ex, progress=progress,
+                          make_plot=False)
+                rows = read_results(Path(tmp) / "s.parquet")[0]
         finally:
             ex.close()
         out[f"sweep_runs_per_s_{w}w"] = runs / res["wall_s"]
+        # CPU seconds per run (worker processes): flat between 1 and 2 workers when the work itself
+        # scales; a 2-worker wall ratio below 2 with flat CPU cost means the cores were not free.
+        tasks = {(r["worker"], r["task_wall_s"]): r["task_cpu_s"] for r in rows}
+        out[f"sweep_cpu_s_per_run_{w}w"] = sum(tasks.values()) / runs
     out["sweep_2w_vs_1w_ratio"] = out["sweep_runs_per_s_2w"] / out["sweep_runs_per_s_1w"]
+    out["sweep_cpu_per_run_2w_vs_1w_ratio"] = out["sweep_cpu_s_per_run_2w"] / out["sweep_cpu_s_per_run_1w"]
+    out["load_average_1m"] = os.getloadavg()[0]
     # per-run cost vs duration: one task of cost_seeds flights per duration, in this process
     spec_d = {**spec0, "seeds": list(range(1, cost_seeds + 1))}
     run_batch({**spec_d, "duration": 0.05})          # load the compiled functions first
@@ -754,7 +794,8 @@ def main_from_args(args) -> dict:
         raise ValueError(f"--batch: expected at least 1, found {args.batch}")
     cfg = config_from_args(args)
     seeds = _parse_seeds(args)
-    label = cfg.controller if cfg.controller == "smc" else f"{cfg.controller}-{cfg.net or 'lstm'}"
+    label = (cfg.controller if cfg.controller == "smc" else
+             f"{cfg.controller}-{cfg.net or (Path(cfg.model).name if cfg.model else 'lstm')}")
     out = Path(args.out) if args.out else Path("build") / "sweep" / f"{label}-{cfg.level}.parquet"
     if out.suffix != ".parquet":
         raise ValueError(f"--out: expected a .parquet file name, found {str(out)!r}")

@@ -25,10 +25,38 @@ Targets of ``train_pdp``:
   of the state -- e.g. logs of one controller on one trajectory -- then any G_err with G_err v(x) = 0
   and any trade a_err = -G_err v(x) leave the loss unchanged, so the split into a and G is not
   determined there.  Rich, state-independent variation of all 8 components of v (dither, several
-  controllers/gains) is needed for a and G separately; the acceleration fit itself is always valid
-  on the data's distribution.  The metrics report the a/G errors against labels when the data has them.
+  controllers/gains) is needed for a and G separately; the acceleration fit itself is only valid
+  on the data's distribution.  The metrics report the a/G errors against labels when the data has them,
+  and those of the best constant model (a0, G0) as a reference ("constant_model").
+  Measured: on synthetic data with v drawn independently of the state (3000 samples, 1000 epochs,
+  MLP) G is recovered to 0.030 (normalised; mean predictor 0.84), the position rows of a to 0.015 /
+  0.020 / 0.004 m/s^2, the acceleration to 1 % of its spread; the angular rows of a (std 0.13-0.36
+  rad/s^2, ~0.2 % of the angular-acceleration spread) only to ~0.12 rad/s^2.  On build/data (v from
+  the SMC: the centred v spans only ~4 of 8 directions and is a function of the state) a and G are
+  NOT recovered (G 5.1 normalised, a_Z absorbed into G) and the validation loss is best after 3
+  epochs, i.e. no better than the constant model: logs of one controller are not enough.
+
+Stateful LSTM (``stateful=True``, labels only): truncated back-propagation through time on
+non-overlapping windows of ``window`` consecutive samples (within one maneuver) from zero state; the
+metrics are computed the same way.  Caveat: consecutive samples are 0.1 s apart (0.2 s after
+halving), while ``modeldir.PDPSource(stateful=True)`` carries (h, c) over 1 ms control steps, so the
+state dynamics learned at the data rate do not transfer to the control rate as they are.  The paper's
+nets are the stateless ones (length-1 sequences, zero state).
 
 Paper: "half the data points for training": ``half_data=True`` keeps every other training sample.
+
+Defaults and what they give (1 thread; the 2-core machine was shared with other jobs, load ~6, so the
+times are upper bounds).  Batch 256, lr 5e-3 (MLP) / 1e-2 (LSTM), halved on a 30-epoch plateau down
+to 1e-5, up to 2000 epochs, patience 200.  On the project data set (build/data: 6000 training samples
+-> 3000 after halving, maneuver 4 validation, maneuver 5 test), normalised test MAE (per-column
+error / label std; predicting the mean gives 1.03 for a and 0.94 for G):
+    MLP   a 0.28  (19 s, stopped at 262 epochs)   G 0.039  (147 s, 2000 epochs)
+    LSTM  a 0.51  (21 s, stopped at 258 epochs)   G 0.031  (184 s, 2000 epochs)
+and train MAE a 0.045 / 0.083, G 0.0078 / 0.016.  Validation is a different maneuver whose rates
+lie outside the training range (psi_dot up to 2.07 rad/s vs 1.35 in training), so the a-net's
+validation error (norm. ~1.8) is extrapolation and the validation-based early stopping stops the
+a-net early; with i.i.d. states (every split from one distribution) the same defaults reach
+a 0.020 / G 0.0074 (MLP) and a 0.043 / G 0.0066 (LSTM) on the test split.
 """
 from __future__ import annotations
 
@@ -49,8 +77,8 @@ from .nets import A_INPUTS, G_INPUTS, ARCHS, count_params, make_pdp
 SPLITS = ("train", "validation", "test")
 CONST_REL = 1e-8        # a label column with std <= CONST_REL * (largest column std) is "constant"
 
-# Defaults, chosen by timing on the 2-core machine (1 thread, batch 256): both PDPs of
-# one arch on the paper's data size (4000 training samples after halving) take well under a few minutes.
+# Defaults, chosen by timing on the 2-core machine (1 thread, batch 256): both PDPs of one arch on
+# the paper's data size take about 3 minutes (see the module docstring for the measured figures).
 PDP_DEFAULTS = dict(lr=None, lr_min=1e-5, batch_size=256, max_epochs=2000, patience=200,
                     plateau_patience=30, plateau_factor=0.5, weight_decay=0.0, window=16)
 PDP_LR = {"mlp": 5e-3, "lstm": 1e-2}          # lr=None: the per-arch default
@@ -221,7 +249,7 @@ def _run_lstm_seq(net, z_seq):
 
 # ----------------------------------------------------------------------------- PDP training
 
-def _structured_scaling(x_a, x_g, v, xdd):
+def _structured_scaling(v, xdd):
     """Output scalings for structured training from a global least-squares fit xdd ~ a0 + G0 v."""
     spread = np.maximum(xdd.std(0), 1e-12)
     design = np.concatenate([np.ones((len(v), 1)), v / np.sqrt((v ** 2).mean(0)).clip(1e-12)], 1)
@@ -277,6 +305,8 @@ def train_pdp(arch: str, dataset, out_dir=None, *, seed: int = 0, targets: str =
         raise ValueError(f"targets: expected 'labels' or 'structured', found {targets!r}")
     if stateful and arch != "lstm":
         raise ValueError("stateful=True needs arch='lstm' (an MLP has no state)")
+    if stateful and targets == "structured":
+        raise ValueError("stateful=True is implemented for targets='labels' only")
     unknown = set(overrides) - set(PDP_DEFAULTS)
     if unknown:
         raise TypeError(f"train_pdp: unknown options {sorted(unknown)}; known: {sorted(PDP_DEFAULTS)}")
@@ -338,7 +368,7 @@ def train_pdp(arch: str, dataset, out_dir=None, *, seed: int = 0, targets: str =
         t0 = time.perf_counter()
         v = {s: sp[s]["v"] for s in SPLITS}
         xdd = {s: sp[s]["xbar_ddot"] for s in SPLITS}
-        a0, spread, g0, g_std = _structured_scaling(xin["a"]["train"], xin["G"]["train"], v["train"], xdd["train"])
+        a0, spread, g0, g_std = _structured_scaling(v["train"], xdd["train"])
         _set_buffers(nets["a"], xin["a"]["train"], a0, spread)
         _set_buffers(nets["G"], xin["G"]["train"], g0, g_std)
         # Float32 work arrays: za, zg normalised inputs, and the loss in axis-normalised form:
@@ -445,6 +475,12 @@ def train_direct(arch: str, dataset, out_dir=None, *, seed: int = 0, max_epochs:
     Loss: MSE in normalised space plus an L2 penalty ``kernel_l2`` on the weight matrices (the paper's
     "kernel regularizer"); dropout is active during training only.  Metrics: MAE in physical units
     (mixed rad/s and rad, as the paper's table) and normalised, per split, plus per-output MAEs.
+
+    Measured on build/data (6000 training samples, defaults, 1 thread, shared machine):
+        MLP (45000)         46 epochs (best 6),    14 s: MAE train 2.92, test 6.85  (w 13.6 rad/s, beta 0.066 rad)
+        LSTM (257864)       51 epochs (best 11),  218 s: MAE train 3.23, test 6.01  (w 11.9, beta 0.067)
+        Transformer (14580) 151 epochs (best 111), 253 s: MAE train 2.38, test 5.66  (w 11.3, beta 0.062)
+    (paper: 3.86 / 10.85, 2.62 / 10.61, 5.26 / 9.49).  Whether they fly is the closed-loop question.
     """
     from .direct_nets import DIRECT_ARCHS, direct_inputs, make_direct
     if arch not in DIRECT_ARCHS:

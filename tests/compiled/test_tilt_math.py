@@ -23,7 +23,8 @@ NAN_BITS = 0x7FC00000
 LIBM_NAMES = re.compile(r"\b(expf?|tanhf?|atan2f?|sinf?|cosf?|sqrtf?|floorf?|roundf?|ldexpf?|"
                         r"scalbnf?|frexpf?|fmodf?|powf?|logf?|__\w*_finite)\b")
 
-# Documented bounds (tilt_math.h), a little above the figures measured on the fixed-seed sweeps.
+# Documented bounds (tilt_math.h), a little above the figures measured on the fixed-seed sweeps
+# (sweep / exhaustive maxima: exp 0.95 / 0.99, tanh 1.32 / 1.33, sigmoid 2.37 / 2.48).
 ULP_BOUNDS = {
     "expf": 1.0,
     "tanhf": 1.5,
@@ -201,12 +202,15 @@ def test_monotone_non_decreasing(vlib, name, lo, hi):
         assert np.all(y[1:] >= y[:-1]), name  # (not np.diff: inf - inf is NaN)
 
 
-def test_monotone_at_every_float_around_tanh_branch_points(vlib):
-    for c in (0.625, 9.1):
+def test_monotone_at_every_float_around_branch_points(vlib):
+    for fn, c in (("tilt_tanhf", 0.625), ("tilt_tanhf", 9.1), ("tilt_sigmoidf", 0.6931472),
+                  ("tilt_sigmoidf", 69.31472), ("tilt_sigmoidf", 88.72284), ("tilt_expf", 87.0),
+                  ("tilt_sigmoidf", 1e-30)):
         b = int(np.float32(c).view(np.uint32))
-        x = np.arange(b - 100_000, b + 100_000, dtype=np.uint32).view(np.float32)
-        y = vlib.call1("tilt_tanhf", x)
-        assert np.all(y[1:] >= y[:-1])
+        x = np.arange(b - 300_000, b + 300_000, dtype=np.uint32).view(np.float32)
+        for xs in (x, -x[::-1]):  # both signs, increasing
+            y = vlib.call1(fn, xs)
+            assert np.all(y[1:] >= y[:-1]), (fn, c)
 
 
 def _symmetry_inputs() -> np.ndarray:
@@ -461,9 +465,11 @@ def test_bit_identical_on_gcc_clang_and_cortex_m4f(tmp_path):
         native = [*toolchain.DETERMINISM, "-march=native"]
         others["gcc -O3 -march=native"] = _host_hashes(tmp_path, "gcc", "-O3", native)
         others["clang -O3 -march=native"] = _host_hashes(tmp_path, "clang", "-O3", native)
-        # clang contracts by default: the pragma in tilt_math.c must stop it even without the flag
-        others["clang -O3 -march=native, no -ffp-contract"] = _host_hashes(
-            tmp_path, "clang", "-O3", ["-fno-math-errno", "-march=native"])
+        # clang contracts by default: the pragma in tilt_math.c must stop it even without the
+        # flag. (The harness's own "composed" expression has no pragma, and does get fused.)
+        unflagged = _host_hashes(tmp_path, "clang", "-O3", ["-fno-math-errno", "-march=native"])
+        assert unflagged[:8] == [gcc[n] for n in names[:8]]
+        assert unflagged[8] != gcc["composed"]
     others.update({f"cortex-m4f {opt}": _arm_hashes(tmp_path, opt) for opt in ("-O2", "-Os", "-O0")})
     for build, hashes in others.items():
         assert dict(zip(names, hashes)) == gcc, build
@@ -483,7 +489,8 @@ def test_same_bits_under_asan_and_ubsan(tmp_path):
 
 # ---- cost: tens of instructions per call -------------------------------------------------------
 
-COST_BOUNDS = {"tilt_expf": 50, "tilt_tanhf": 65, "tilt_sigmoidf": 70, "tilt_sinf": 60, "tilt_cosf": 60,
+# Ceilings a little above the measured figures (M4F: 39 52 54 57 55 72 3 3; host: 35 44 48 58 57 59 3 4).
+COST_BOUNDS = {"tilt_expf": 45, "tilt_tanhf": 60, "tilt_sigmoidf": 65, "tilt_sinf": 65, "tilt_cosf": 65,
                "tilt_atan2f": 80, "tilt_sqrtf": 6, "tilt_fourth_rootf": 6}
 
 
@@ -509,6 +516,10 @@ def test_host_instructions_per_call(tmp_path):
 GOLDEN_HASHES = {
     2: ["82dc5e7f", "be3a4db1", "a26cbc90", "87cf479b", "aaf12b95", "6d4b93ef", "dda4275e",
         "0f406a21", "5bb8f1ee"],
+    3: ["6e40ac5e", "1c17ea89", "bf007831", "87cf479b", "aaf12b95", "6d4b93ef", "dda4275e",
+        "0f406a21", "30029612"],
+    4: ["6e40ac5e", "1c17ea89", "ee516504", "87cf479b", "aaf12b95", "6d4b93ef", "dda4275e",
+        "0f406a21", "30029612"],
 }
 
 

@@ -1,0 +1,135 @@
+"""The robustness sweep: local process pool, Dask cluster (same rows), resume, bad input."""
+from __future__ import annotations
+
+import argparse
+
+import pyarrow.parquet as pq
+import pytest
+
+from tiltctl import sweep
+
+SEEDS = [1, 2, 3, 4]
+CFG = sweep.Config(level="mil", controller="smc", duration=1.0, wind=(0.0, 0.2), servo_rate=(50.0, 600.0))
+
+
+def _strip(rows):
+    return sorted(({k: v for k, v in r.items() if k not in sweep.TIMING_COLUMNS} for r in rows),
+                  key=lambda r: r["seed"])
+
+
+@pytest.fixture(scope="module")
+def pool_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep") / "pool.parquet"
+    res = sweep.run(CFG, SEEDS, out, workers=2, batch=2, progress=False)
+    return out, res
+
+
+def test_process_pool_sweep(pool_run):
+    out, res = pool_run
+    assert res["runs"] == 4 and res["runs_new"] == 4 and res["complete"]
+    rows = pq.read_table(out).to_pylist()
+    assert [r["seed"] for r in rows] == SEEDS
+    for r in rows:
+        assert set(sweep.COLUMNS) <= set(r)
+        assert 0.0 <= r["wind_frac"] <= 0.2 and 50.0 <= r["servo_rate_dps"] <= 600.0
+        assert len(r["tt_mae_axes"]) == 6 and r["tt_mae"] > 0 and r["steps"] == 1000
+        assert r["diverged"] is False and r["t_diverge"] is None
+    # the per-run values come from the seed alone
+    assert rows[0]["wind_frac"] == sweep.draw_values(1, (0.0, 0.2), (50.0, 600.0))["wind_frac"]
+    for k in ("tt_mae_median", "tt_mae_p95", "tt_mae_worst", "diverged_rate", "results_file", "plot", "wall_s"):
+        assert k in res
+    assert res["tt_mae_worst"] == max(r["tt_mae"] for r in rows)
+    assert res["diverged_rate"] == 0.0
+    assert res["plot"].endswith(".png")
+
+
+def test_dask_cluster_gives_identical_rows(pool_run, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    out, _ = pool_run
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        res = sweep.run(CFG, SEEDS, tmp_path / "dask.parquet", scheduler=cluster.scheduler_address,
+                        batch=2, progress=False)
+    assert res["executor"].startswith("dask") and res["runs_new"] == 4
+    assert _strip(pq.read_table(tmp_path / "dask.parquet").to_pylist()) == _strip(pq.read_table(out).to_pylist())
+
+
+def test_resume_runs_only_the_missing(pool_run, tmp_path):
+    import shutil
+    out, _ = pool_run
+    f = tmp_path / "resume.parquet"
+    shutil.copy(out, f)
+    t = pq.read_table(f)
+    meta = t.schema.metadata
+    keep = [r for r in t.to_pylist() if r["seed"] in (1, 3)]
+    sweep.write_results(f, keep, sweep.json.loads(meta[b"tiltctl.sweep"]))   # as a crash would leave it
+    (tmp_path / ".resume.parquet.tmp999").write_bytes(b"half a parquet")      # a torn temporary file
+    res = sweep.run(CFG, SEEDS, f, workers=1, batch=2, progress=False)
+    assert res["runs_resumed"] == 2 and res["runs_new"] == 2 and res["tasks"] == 1 and res["complete"]
+    assert _strip(pq.read_table(f).to_pylist()) == _strip(pq.read_table(out).to_pylist())
+    # complete: nothing left to do
+    again = sweep.run(CFG, SEEDS, f, workers=1, progress=False)
+    assert again["runs_new"] == 0 and again["tasks"] == 0 and again["runs_resumed"] == 4
+
+
+def test_interrupted_sweep_keeps_completed_tasks(tmp_path):
+    f = tmp_path / "stop.parquet"
+    cfg = sweep.Config(duration=0.3, challenges=("wind",))
+    first = sweep.run(cfg, [1, 2, 3, 4], f, workers=1, batch=1, progress=False, stop_after=2)
+    assert first["runs_new"] == 2 and not first["complete"]
+    assert len(pq.read_table(f)) == 2
+    second = sweep.run(cfg, [1, 2, 3, 4], f, workers=1, batch=1, progress=False)
+    assert second["runs_new"] == 2 and second["runs_resumed"] == 2 and second["complete"]
+
+
+def test_resume_refuses_other_settings(pool_run, tmp_path):
+    import shutil
+    out, _ = pool_run
+    shutil.copy(out, tmp_path / "x.parquet")
+    with pytest.raises(ValueError, match="--out: .*other settings.*duration"):
+        sweep.run(sweep.Config(duration=2.0, wind=(0.0, 0.2), servo_rate=(50.0, 600.0)), SEEDS,
+                  tmp_path / "x.parquet", workers=1, progress=False)
+
+
+@pytest.mark.parametrize("flag,text", [("--wind", "0-0.2"), ("--wind", "0.3:0.1"), ("--wind", "a:b"),
+                                       ("--wind", "0:2"), ("--servo-rate", "50:600:700"),
+                                       ("--servo-rate", "-5:10"), ("--servo-rate", "nan:1")])
+def test_bad_range_syntax(flag, text):
+    p = argparse.ArgumentParser()
+    sweep.add_arguments(p)
+    args = p.parse_args([f"{flag}={text}"])
+    with pytest.raises(ValueError, match=flag):
+        sweep.main_from_args(args)
+
+
+@pytest.mark.parametrize("argv,flag", [(["--controller", "pid"], "--controller"),
+                                       (["--level", "pil"], "--level"),
+                                       (["--controller", "neural-smc", "--model", "/nonexistent"], "--model"),
+                                       (["--challenge", "gusts"], "--challenge"),
+                                       (["--seeds", "0"], "--seeds"),
+                                       (["--out", "x.csv"], "--out"),
+                                       (["--scheduler", "localhost:8786"], "--scheduler")])
+def test_bad_input_names_the_flag(argv, flag, tmp_path):
+    p = argparse.ArgumentParser()
+    sweep.add_arguments(p)
+    args = p.parse_args(argv + ([] if "--out" in argv else ["--out", str(tmp_path / "r.parquet")]))
+    with pytest.raises(ValueError, match=flag):
+        sweep.main_from_args(args)
+
+
+def test_range_parsing():
+    assert sweep.parse_range("0:0.2", "wind") == (0.0, 0.2)
+    assert sweep.parse_range("0.1", "wind") == (0.1, 0.1)
+    assert sweep.parse_range(None, "servo_rate") is None
+    v = sweep.draw_values(7, None, (50.0, 600.0))
+    assert v["wind_frac"] is None and 50.0 <= v["servo_rate_dps"] <= 600.0
+    # turning the wind range on does not change the servo rate drawn for the same seed
+    assert sweep.draw_values(7, (0.0, 0.2), (50.0, 600.0))["servo_rate_dps"] == v["servo_rate_dps"]
+
+
+def test_resume_refuses_a_foreign_parquet(tmp_path):
+    import pyarrow as pa
+    f = tmp_path / "foreign.parquet"
+    pq.write_table(pa.table({"seed": [1, 2]}), f)
+    with pytest.raises(ValueError, match="--out: .*not a tiltctl sweep results file"):
+        sweep.run(CFG, SEEDS, f, workers=1, progress=False)
