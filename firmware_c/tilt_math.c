@@ -142,11 +142,14 @@ float tilt_sigmoidf(const float x)
         return tilt_nanf();
     }
     {
-        /* t = e^-|x| in (0, 1]: never overflows. For x < 0 use e^x / (1 + e^x) rather than
-         * 1 - 1/(1 + e^-x), so the lower tail keeps full relative accuracy down to subnormals. */
-        const float t = tilt_expf_inline_(-tilt_fabsf(x));
-        const float d = 1.0f + t;
-        return ((ux & 0x80000000u) != 0u) ? (t / d) : (1.0f / d);
+        /* 1 / (1 + e^-x) directly, for both signs: a chain of correctly rounded monotone steps
+         * (exp is monotone), so the result is monotone by construction. (t / (1 + t) with
+         * t = e^x is not: the rounding of 1 + t makes it dip by an ulp here and there.) The
+         * lower tail keeps relative accuracy: e^-x is large there, not 1 - something. Once
+         * e^-x >= 2^100 (x < -69.3), 1 + e^-x rounds to e^-x and would overflow below x = -88.7,
+         * so s = e^x instead, which keeps the subnormal tail. */
+        const float e = tilt_expf_inline_(-x);
+        return (e < 0x1p100f) ? (1.0f / (1.0f + e)) : tilt_expf_inline_(x);
     }
 }
 

@@ -34,8 +34,8 @@
  *                  steps for subnormal and near-overflow results, so those round once too).
  *   tilt_tanhf     |x| < 0.625: x + x^3 P(x^2) (Cephes; relative accuracy down to subnormals);
  *                  0.625 <= |x| < 9.1: 1 - 2/(e^{2|x|} + 1); beyond: 1. Sign restored by bit.
- *   tilt_sigmoidf  t = e^-|x|; 1/(1+t) for x >= 0, t/(1+t) for x < 0 (never 1 - s, so both tails
- *                  keep relative accuracy).
+ *   tilt_sigmoidf  1/(1 + e^-x) for both signs (monotone by construction; never 1 - s, so the
+ *                  lower tail keeps relative accuracy); e^x once e^-x >= 2^100 (x < -69.3).
  *   tilt_sinf/cosf n = round(|x| 2/pi); r = |x| - n pi/2 with an exact Cody-Waite head and a tail
  *                  whose rounding errors are tracked (Fast2Sum) in lo; Cephes sin (degree 7) and
  *                  cos (degree 8) polynomials in r plus the first-order terms in lo; quadrant
@@ -47,9 +47,9 @@
  *
  * Measured (math_bench; glibc / newlib called from the same drivers in parentheses)
  *   function        max ulp  sweep                          host (glibc)  M4F (newlib)  cost inputs
- *   tilt_expf        0.95    [-104, 89]                        35  (28)      39  (68)    [-10, 10]
- *   tilt_tanhf       1.32    [-10, 10] + tiny                  44 (113)      52 (104)    [-5, 5]
- *   tilt_sigmoidf    2.33    [-110, 30] + tiny                 50  (37)      56  (75)    [-10, 10]
+ *   tilt_expf        0.99    every float in [-104, 89]         35  (28)      39  (68)    [-10, 10]
+ *   tilt_tanhf       1.33    every float (|x| < 9.2)           44 (113)      52 (104)    [-5, 5]
+ *   tilt_sigmoidf    2.48    every float in [-110, 20]         48  (37)      54  (75)    [-10, 10]
  *   tilt_sinf        1.26    |x| <= 2^17 + nearest k*pi/2      58  (58)      57 (1341)   [-1000, 1000]
  *   tilt_cosf        1.22    |x| <= 2^17 + nearest k*pi/2      57  (58)      55 (1402)   [-1000, 1000]
  *   tilt_atan2f      2.17    radius 1e-30..1e30, subnormals    59 (130)      72 (106)    [-10, 10]^2
@@ -57,6 +57,9 @@
  *   tilt_fourth_rootf 0.85   all positive floats                4             3
  *   (glibc sigmoid = 1/(1+expf(-x)); glibc's expf is table-driven in double, hence cheaper.)
  *   Max absolute errors: sin/cos 7.5e-8, tanh 7.9e-8, sigmoid 8.9e-8, atan2 1.8e-7 rad.
+ *   "every float": exhaustive run (math_bench --exhaustive), which also found exp, tanh and
+ *   sigmoid monotone and tanh odd on every input; the other rows are the sweeps of the tests
+ *   (exhaustive sin/cos/fourth-root runs were not completed).
  *
  * Versions: TILT_MATH_ABI changes when a signature or a documented behaviour (range, special
  * value, accuracy bound) changes: generated code checks it (#if TILT_MATH_ABI != 1 / #error).
@@ -64,6 +67,7 @@
  * golden bit patterns (self-test vectors, HIL logs) should record it and compare on load.
  * Revision 2: sin/cos tail tracking (2.3 -> 1.26 ulp). Revision 3: degree-6 exp polynomial
  * (exp, tanh for |x| >= 0.625 and sigmoid change by <= 1 ulp; 2-3 instructions fewer each).
+ * Revision 4: sigmoid as 1/(1 + e^-x) for both signs (monotone by construction; t/(1+t) was not).
  */
 #ifndef TILT_MATH_H_INCLUDED
 #define TILT_MATH_H_INCLUDED
@@ -76,7 +80,7 @@ extern "C" {
 #endif
 
 #define TILT_MATH_ABI 1
-#define TILT_MATH_REVISION 3
+#define TILT_MATH_REVISION 4
 
 /* Bit pattern of the only NaN the tilt_ functions return (positive quiet NaN). */
 #define TILT_NAN_BITS 0x7FC00000u
@@ -162,8 +166,9 @@ float tilt_expf(float x);
  * +-inf -> +-1, NaN -> canonical NaN. */
 float tilt_tanhf(float x);
 
-/* 1 / (1 + e^-x), in [0, 1], monotone non-decreasing. Relative accuracy for both tails (it does
- * not compute 1 - something for x < 0), -inf -> 0, +inf -> 1, NaN -> canonical NaN. */
+/* 1 / (1 + e^-x), in [0, 1], monotone non-decreasing (checked on every float). Relative accuracy
+ * for both tails (it never computes 1 - something), subnormal results down to x = -103.97;
+ * sigmoid(+-0) = 0.5, -inf -> 0, +inf -> 1, NaN -> canonical NaN. */
 float tilt_sigmoidf(float x);
 
 /* atan2(y, x) in [-pi, pi] with all the C99 special cases: signed zeros (atan2(+-0, -0) = +-pi,
