@@ -24,6 +24,7 @@ static void handle_traj(tilt_fw_t *fw, const mavlink_message_t *msg, uint32_t no
 static void handle_step(tilt_fw_t *fw, const mavlink_message_t *msg, uint32_t now_ms);
 static void handle_command(tilt_fw_t *fw, const mavlink_message_t *msg, uint32_t now_ms);
 static void enter_failsafe(tilt_fw_t *fw, uint32_t now_ms);
+static int32_t param_to_i32(float p);
 
 static void send_msg(const mavlink_message_t *const msg)
 {
@@ -136,12 +137,22 @@ static void handle_step(tilt_fw_t *const fw, const mavlink_message_t *const msg,
     send_step_out(fw, step, &fw->last_out, cost, st);
 }
 
+/* (int32_t) of a NaN or out-of-range float is undefined behaviour (found by fuzzing: a COMMAND_LONG
+ * with param1 = -5.3e16); such a value is no message id and no shutdown code: INT32_MIN. */
+static int32_t param_to_i32(const float p)
+{
+    if (!((p >= -2147483648.0f) && (p < 2147483648.0f))) {
+        return INT32_MIN;
+    }
+    return (int32_t)p;
+}
+
 static void handle_command(tilt_fw_t *const fw, const mavlink_message_t *const msg, const uint32_t now_ms)
 {
     mavlink_command_long_t c;
     mavlink_msg_command_long_decode(msg, &c);
     if (c.command == MAV_CMD_REQUEST_MESSAGE) {
-        const int32_t id = (int32_t)c.param1;
+        const int32_t id = param_to_i32(c.param1);
         if (id == MAVLINK_MSG_ID_TILT_STATUS) {
             tilt_fw_send_status(fw, now_ms);
             return;
@@ -150,7 +161,7 @@ static void handle_command(tilt_fw_t *const fw, const mavlink_message_t *const m
             send_heartbeat();
             return;
         }
-    } else if (c.command == MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN && (int32_t)c.param1 == 2) {
+    } else if (c.command == MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN && param_to_i32(c.param1) == 2) {
         tilt_fw_send_status(fw, now_ms);
         fw->exit_requested = true;
         fw->exit_code = 0;
@@ -181,6 +192,13 @@ static void handle_frame(tilt_fw_t *const fw, const mavlink_message_t *const msg
 
 void tilt_fw_rx_byte(tilt_fw_t *const fw, const uint8_t c, const uint32_t now_ms)
 {
+    /* Bytes between frames (not a start byte while the parser is idle) are skipped by mavlink
+     * without a count; count them here so that line noise is never silent (INVARIANTS.md 2; found
+     * by fault injection, hil/faults.py "garbage"). */
+    const bool between_frames = fw->rx_status.parse_state <= MAVLINK_PARSE_STATE_IDLE;
+    if (between_frames && c != MAVLINK_STX && c != MAVLINK_STX_MAVLINK1) {
+        fw->stats.parse_errors++;
+    }
     /* r_message = NULL: a complete frame stays in rx_buf until the next byte, and is handled right
      * here, so mavlink's 291-byte copy of every frame is not needed. */
     const uint8_t r = mavlink_frame_char_buffer(&fw->rx_buf, &fw->rx_status, c, NULL, &fw->rx_out_status);

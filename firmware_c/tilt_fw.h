@@ -20,7 +20,8 @@
  *   - HEARTBEAT from the host: accepted, ignored. Any other message with a good CRC: stats.unknown_id.
  *   - Bad CRC: stats.bad_crc if the id is in the dialect, else stats.unknown_id (an unknown id cannot
  *     have its CRC checked: mavlink has no CRC_EXTRA for it). Bytes dropped by the parser (bad length
- *     or incompatibility flags): stats.parse_errors. Nothing on the input path can stop the loop.
+ *     or incompatibility flags) and bytes skipped between frames (not a start byte while the parser
+ *     is idle): stats.parse_errors. Nothing on the input path can stop the loop.
  *
  * Failsafe: once flying (a trajectory accepted and at least one step run), if no valid input arrives
  * within timeout_ms of the board clock (TILT_TRAJ.timeout_ms, 0 = TILT_FW_TIMEOUT_MS_DEFAULT = 50):
@@ -63,7 +64,7 @@ typedef struct {
     uint32_t out_of_order;   /* TILT_STEP_IN neither last+1 nor last, or before a trajectory */
     uint32_t repeats;        /* TILT_STEP_IN repeating the last step, answered from cache */
     uint32_t failsafe_count; /* failsafe entries */
-    uint32_t parse_errors;   /* bytes dropped by the parser */
+    uint32_t parse_errors;   /* bytes dropped by the parser or skipped between frames */
     uint32_t steps;          /* tilt_ctl_step calls */
 } tilt_link_stats_t;
 

@@ -8,6 +8,13 @@ TILT_TRAJ_ACK, then for k = 0..n-1 send TILT_STEP_IN(k, x, x_dot) and wait for T
 On a timeout the same TILT_STEP_IN is sent again (bounded retries): the target answers a repeat from
 its cache without re-running the controller, so a retry never changes the results. Frames that are
 not the answer (another step, or a failsafe report with status -10) are counted as stale and dropped.
+
+Recovery from a damaged link (see hil/faults.py for the injection and the accounting rule): before a
+resend the host flushes any half-received frame from its parser (counted in bad_frames: nothing
+else can still be in flight in lockstep) and sends `resync_bytes` zero bytes ahead of the frame, so
+that a truncated frame in the target's parser is completed (and fails its CRC) instead of
+swallowing the resend. The result's `recoveries` dict has the resends, discarded outputs, host bad
+frames and the target's counters (TILT_STATUS before and after the loop).
 """
 from __future__ import annotations
 
@@ -56,6 +63,7 @@ class LockstepResult:
     retries: int = 0
     stale: int = 0
     bad_frames: int = 0
+    recoveries: dict = field(default_factory=dict)
     cost_unit: int | None = None
     ack: dict | None = None
     link_status: dict | None = None
@@ -69,7 +77,7 @@ class LockstepResult:
         c = self.cost.astype(np.float64)
         return {"target": self.target, "steps": self.steps, "wall_s": self.wall_s,
                 "steps_per_s": self.steps_per_s, "retries": self.retries, "stale": self.stale,
-                "bad_frames": self.bad_frames, "cost_unit": self.cost_unit,
+                "bad_frames": self.bad_frames, "recoveries": self.recoveries, "cost_unit": self.cost_unit,
                 "cost_max": int(c.max()) if c.size else None,
                 "cost_median": float(np.median(c)) if c.size else None,
                 "cost_p99": float(np.percentile(c, 99)) if c.size else None,
@@ -93,6 +101,8 @@ class Link:
         self.mod = protocol.load_dialect()
         self.tlog = TlogWriter(tlog_path) if tlog_path else None
         self._pending: deque = deque()
+        self._rx = bytearray()
+        self.bad_log: deque = deque(maxlen=32)   # the last bad byte runs, for diagnosis
         self.bad_frames = 0
         self.received = 0
         self.sent = 0
@@ -111,19 +121,76 @@ class Link:
         while True:
             data = self.transport.read(max(0.0, deadline - time.monotonic()))
             if data:
-                msgs = self.mav.parse_buffer(data) or []
-                for m in msgs:
-                    if m.get_type() == "BAD_DATA":
-                        self.bad_frames += 1
-                        continue
-                    if self.tlog:
-                        self.tlog.write(bytes(m.get_msgbuf()))
-                    self.received += 1
-                    self._pending.append(m)
+                self._rx += data
+                self._parse()
                 if self._pending:
                     return self._pending.popleft()
             if time.monotonic() >= deadline:
                 return None
+
+    def _decode(self, start: int, n: int):
+        try:
+            m = self.mav.decode(bytearray(self._rx[start:start + n]))
+        except Exception:  # pymavlink raises MAVError (bad CRC, unknown id) and struct errors
+            return None
+        return None if m is None or m.get_type() == "BAD_DATA" else m
+
+    def _parse(self) -> None:
+        """Cut self._rx into frames (MAVLink v2 only). Bytes that do not form a good frame are one
+        bad frame per run: stray bytes before a start byte, or a frame that fails its CRC. After a
+        bad frame the parser resynchronises at the first later start byte that begins a good
+        complete frame (a truncated frame followed by a good one costs one bad frame, not two)."""
+        buf = self._rx
+        while buf:
+            if buf[0] != 0xFD:
+                j = buf.find(b"\xfd")
+                if j < 0:
+                    return          # stray bytes wait for a start byte (or a flush)
+                self.bad_log.append(bytes(buf[:j]))
+                del buf[:j]
+                self.bad_frames += 1
+                continue
+            if len(buf) < 3:
+                return
+            n = 12 + buf[1] + (13 if buf[2] & 0x01 else 0)
+            if len(buf) < n:
+                return
+            m = self._decode(0, n)
+            if m is not None:
+                del buf[:n]
+                if self.tlog:
+                    self.tlog.write(bytes(m.get_msgbuf()))
+                self.received += 1
+                self._pending.append(m)
+                continue
+            cut, waiting = n, False
+            p = buf.find(b"\xfd", 1, n)
+            while p > 0:
+                if len(buf) - p >= 3:
+                    pn = 12 + buf[p + 1] + (13 if buf[p + 2] & 0x01 else 0)
+                    if len(buf) - p >= pn:
+                        if self._decode(p, pn) is not None:
+                            cut = p
+                            break
+                    else:
+                        waiting = True
+                else:
+                    waiting = True
+                p = buf.find(b"\xfd", p + 1, n)
+            if cut == n and waiting:
+                return              # a later start byte may still begin a good frame
+            self.bad_log.append(bytes(buf[:cut]))
+            del buf[:cut]
+            self.bad_frames += 1
+
+    def flush_partial(self) -> int:
+        """Drop a half-received frame from the parser; 1 (counted in bad_frames) if there was one."""
+        if not self._rx:
+            return 0
+        self.bad_log.append(bytes(self._rx))
+        self._rx.clear()
+        self.bad_frames += 1
+        return 1
 
     def wait_for(self, msg_type: str, timeout: float, pred=None, on_other=None):
         deadline = time.monotonic() + timeout
@@ -139,9 +206,9 @@ class Link:
             if on_other is not None:
                 on_other(m)
 
-    def request_status(self, timeout: float = 2.0) -> dict | None:
+    def request_status(self, timeout: float = 2.0, on_other=None) -> dict | None:
         self.send(protocol.pack_request_status(self.mav))
-        m = self.wait_for("TILT_STATUS", timeout)
+        m = self.wait_for("TILT_STATUS", timeout, on_other=on_other)
         return msg_dict(m) if m is not None else None
 
     def shutdown(self) -> None:
@@ -196,12 +263,23 @@ def run_lockstep(transport, traj: dict, dt: float, n_steps: int, plant_step: Pla
                  *, step_timeout: float = 0.5, max_retries: int = 5, timeout_ms: int = 0,
                  boot_timeout: float = 10.0, tlog_path: Path | None = None, target: str | None = None,
                  link: Link | None = None, progress: Callable[[int], None] | None = None,
-                 shutdown: bool = False) -> LockstepResult:
-    """Drive `n_steps` lockstep steps over `transport`; see the module docstring."""
+                 shutdown: bool = False, resync_bytes: int = 280,
+                 status_before: bool | None = None) -> LockstepResult:
+    """Drive `n_steps` lockstep steps over `transport`; see the module docstring.
+
+    status_before (default: when the transport injects faults) asks for a TILT_STATUS before the
+    first step, so that the target's counters can be taken as differences."""
     own_link = link is None
     link = link or Link(transport, tlog_path)
+    faulty = hasattr(transport, "injected_counts")
+    if status_before is None:
+        status_before = faulty
+    filler = bytes(max(0, int(resync_bytes)))
+    filler_bytes = 0
+    bad0 = link.bad_frames
     try:
         ack = upload_trajectory(link, traj, dt, timeout_ms=timeout_ms, boot_timeout=boot_timeout)
+        st0 = link.request_status() if status_before else None
         w = np.zeros((n_steps, 4), np.float32)
         beta = np.zeros((n_steps, 4), np.float32)
         status = np.zeros(n_steps, np.int8)
@@ -222,6 +300,10 @@ def run_lockstep(transport, traj: dict, dt: float, n_steps: int, plant_step: Pla
             for attempt in range(max_retries + 1):
                 if attempt:
                     retries += 1
+                    link.flush_partial()
+                    if filler:
+                        transport.write(filler)
+                        filler_bytes += len(filler)
                 link.send(frame)
                 deadline = time.monotonic() + step_timeout
                 while out is None:
@@ -248,14 +330,29 @@ def run_lockstep(transport, traj: dict, dt: float, n_steps: int, plant_step: Pla
             if progress is not None:
                 progress(k)
         wall = time.perf_counter() - t0
-        st = link.request_status()
+        if hasattr(transport, "release_all"):
+            transport.release_all()
+        late = [0]
+
+        def _late(m):
+            if m.get_type() == "TILT_STEP_OUT":
+                late[0] += 1
+        st = link.request_status(on_other=_late)
+        stale += late[0]
+        bad = link.bad_frames - bad0
+        rec = {"resends": retries, "discarded": stale, "discarded_after_loop": late[0],
+               "failsafe_frames": len(failsafe_frames), "host_bad_frames": bad,
+               "filler_bytes": filler_bytes, "target_before": st0, "target_after": st}
+        if faulty:
+            rec["injected"] = transport.injected_counts()
         if shutdown:
             link.shutdown()
         return LockstepResult(target=target or getattr(transport, "name", "link"), steps=n_steps, w=w,
                               beta=beta, status=status, cost=cost, x_in=xs, x_dot_in=xds, wall_s=wall,
-                              retries=retries, stale=stale, bad_frames=link.bad_frames,
+                              retries=retries, stale=stale, bad_frames=bad, recoveries=rec,
                               cost_unit=ack.get("cost_unit"), ack=ack, link_status=st,
-                              extra={"failsafe_frames": failsafe_frames, "step_latency_s": latency})
+                              extra={"failsafe_frames": failsafe_frames, "step_latency_s": latency,
+                                     "status_before": st0, "filler_bytes": filler_bytes})
     finally:
         if own_link:
             link.close()

@@ -8,6 +8,14 @@ target: "sil" (in-process), "host" (host firmware on a pty), "m4f" (QEMU mps2-an
 make_plant() must return a fresh plant callable plant_step(k, out) -> (x, x_dot) for each run:
 every level except "sil" is also run against a SIL reference with its own plant, and the two runs'
 actuator commands are compared bit for bit.
+
+fault_rate > 0 (not for "sil") wraps the link in hil.faults.FaultyTransport(rate, fault_seed): the
+lockstep frames are damaged in both directions, the host recovers, and the result adds
+`faults_injected` (counts by direction and kind), `recoveries` (resends, discards, bad frames, the
+target's counters) and `faults_match` (the accounting rule of hil/faults.py holds); `bit_exact`
+must stay true. The step timeout is then shortened (`step_timeout`, default 0.1 s host, 0.25 s
+QEMU) and the firmware's failsafe timeout lengthened (5 s, unless timeout_ms is given) so that a
+recovery never trips the failsafe.
 """
 from __future__ import annotations
 
@@ -16,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .build import build_firmware
+from .faults import FaultyTransport, reconcile
 from .compare import compare_runs
 from .lockstep import LockstepResult, run_lockstep
 from .sil import SilController, run_sil
@@ -26,7 +35,9 @@ QEMU_ICOUNT = "shift=7,align=off,sleep=off"
 
 def run_target(target: str, gen_dir: Path, traj: dict, dt: float, n_steps: int, make_plant, x0, x_dot0,
                *, port: str | None = None, baud: int = 921600, tlog_path: Path | None = None,
-               timeout_ms: int = 0, reference: LockstepResult | None = None) -> dict:
+               timeout_ms: int = 0, reference: LockstepResult | None = None,
+               fault_rate: float = 0.0, fault_seed: int = 0, fault_kinds=None,
+               step_timeout: float | None = None) -> dict:
     ctl = SilController(gen_dir)
     sil = reference or run_sil(ctl, traj, dt, n_steps, make_plant(), x0, x_dot0)
     if target == "sil":
@@ -42,9 +53,24 @@ def run_target(target: str, gen_dir: Path, traj: dict, dt: float, n_steps: int, 
             transport = SerialTransport(port, baud)
         else:
             raise ValueError(f"unknown target {target!r} (sil, host, m4f, serial)")
+        kw = {}
+        if fault_rate > 0:
+            if step_timeout is None:
+                step_timeout = 0.25 if target == "m4f" else 0.1
+            if timeout_ms == 0:
+                timeout_ms = 5000
+            kinds = {} if fault_kinds is None else {"kinds": tuple(fault_kinds)}
+            transport = FaultyTransport(transport, fault_rate, fault_seed, delay_s=1.5 * step_timeout, **kinds)
+        if step_timeout is not None:
+            kw["step_timeout"] = step_timeout
         with transport:
             res = run_lockstep(transport, traj, dt, n_steps, make_plant(), x0, x_dot0, tlog_path=tlog_path,
-                               timeout_ms=timeout_ms, target=target, shutdown=target != "serial")
+                               timeout_ms=timeout_ms, target=target, shutdown=target != "serial", **kw)
+    faults = {}
+    if fault_rate > 0 and target != "sil":
+        acc = reconcile(transport.injected_counts(), res)
+        faults = {"faults_injected": transport.injected_counts(), "faults_match": acc["match"],
+                  "fault_accounting": acc, "fault_rate": fault_rate, "fault_seed": fault_seed}
     cmp = compare_runs(sil, res)
     c = res.cost.astype(np.float64)
     return {"target": target, "steps": res.steps, "bit_exact": cmp["bit_exact"],
@@ -53,4 +79,5 @@ def run_target(target: str, gen_dir: Path, traj: dict, dt: float, n_steps: int, 
             "step_instructions_max": int(c.max()) if target == "m4f" and c.size else None,
             "step_instructions_median": float(np.median(c)) if target == "m4f" and c.size else None,
             "cost_unit": res.cost_unit, "retries": res.retries, "stale": res.stale,
-            "link_status": res.link_status, "result": res, "reference": sil}
+            "recoveries": res.recoveries, "link_status": res.link_status, **faults,
+            "result": res, "reference": sil}

@@ -1,0 +1,354 @@
+"""Seeded fault injection on a byte transport, and the rule that reconciles faults with recoveries.
+
+    with FaultyTransport(PtyTransport([fw]), rate=0.01, seed=1, delay_s=0.15) as t:
+        res = run_lockstep(t, traj, dt, n, plant, x0, xd0, step_timeout=0.1, timeout_ms=5000)
+    acc = reconcile(t.injected_counts(), res)      # acc["match"] is the verdict
+
+FaultyTransport wraps any transport (pty, QEMU, serial) and works on MAVLink v2 frame boundaries
+(0xFD, len, incompat flags, ..., 10-byte header + payload + 2-byte CRC, + 13 if signed). Only the
+lockstep frames are damaged: TILT_STEP_IN on writes (host -> target, "h2t") and TILT_STEP_OUT on
+reads (target -> host, "t2h"); everything else (HEARTBEAT, TILT_TRAJ, TILT_STATUS, commands)
+passes untouched, so the set-up and the final status request are clean. Each such frame is hit with
+probability `rate`, the kind drawn uniformly from `kinds`, from one numpy Generator(seed) per
+direction, so a run is reproducible given the seed and the order of frames. At most one fault per
+step number (both directions together): a step that was hit is spared until the run has moved on,
+so every fault has exactly one recovery and the accounting below is exact (compound faults on one
+step are legal on the link but would make the rule an inequality).
+
+Kinds (identical in both directions unless said):
+  drop       the frame is not delivered.
+  bitflip    1-3 bits of one byte flipped in the CRC-protected bytes that do not frame the packet
+             (compat flags, seq, sysid, compid, payload, CRC). CRC-16/X.25 detects every burst of up
+             to 16 bits, so the frame always fails its CRC. Damage to STX/len/incompat/msgid is a
+             framing error, covered by `truncate` and `garbage`.
+  truncate   only the first 1..len-1 bytes are delivered.
+  duplicate  the frame is delivered twice.
+  reorder    the frame is held back and delivered right after the next frame of the same type
+             (in lockstep that is the resend of the same step, or its repeated answer).
+  delay      the frame is delivered `delay_s` late (> the host's step timeout); a late host frame
+             is never delivered between a truncated frame and the host's zero filler.
+  garbage    1-16 random bytes, never 0xFD/0xFE (a start byte would be a truncated frame), are
+             inserted before the frame; the frame itself is intact.
+
+The accounting rule (`reconcile`): with n[d][k] the faults of kind k injected in direction d,
+  resends     = sum over both directions of drop + bitflip + truncate + reorder + delay  + S
+  target bad_crc        += h2t.bitflip + h2t.truncate  (a truncated frame is completed by the
+                           zero filler the host sends before every resend, and fails its CRC)
+  target out_of_order   += D, with 0 <= D <= h2t.delay (a late step that arrives after the target
+                           has moved on; the others arrive while it is still the last step)
+  target repeats        += h2t.(duplicate + reorder + delay) - D
+                           + t2h.(drop + bitflip + truncate + reorder + delay)             + S
+  host discarded        = h2t.(duplicate + reorder + delay) - D
+                           + t2h.(duplicate + reorder + delay)                              + S
+  host bad frames       = t2h.(bitflip + truncate + garbage)   (a truncated answer is flushed
+                           from the host parser when the step times out)
+  target parse_errors   += h2t garbage bytes + filler bytes sent - filler bytes consumed by
+                           truncated frames (the firmware counts every byte it skips)
+  target unknown_id, failsafe_count: += 0
+where S >= 0 is the number of spurious timeouts (an answer slower than the step timeout: resend,
+repeat from the cache, duplicate answer discarded), reported as spurious_timeouts; with
+allow_spurious=False `match` also requires S == 0.
+Every injected fault thus leads to exactly one host resend, or to a counted bad CRC / parse error /
+repeat on the target, or to a counted bad frame / discard on the host; and the results do not
+change (the target answers repeats from its cache, the host keeps the first answer to each step).
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+STX = 0xFD
+STX_V1 = 0xFE
+HEADER = 10            # STX len incompat compat seq sysid compid msgid(3)
+OVERHEAD = 12          # header + CRC
+SIGNATURE = 13
+MSG_STEP_IN = 42502
+MSG_STEP_OUT = 42503
+KINDS = ("drop", "bitflip", "truncate", "duplicate", "reorder", "delay", "garbage")
+DIRECTIONS = ("h2t", "t2h")
+RESEND_KINDS = ("drop", "bitflip", "truncate", "reorder", "delay")
+
+
+def frame_length(buf, i: int = 0) -> int | None:
+    """Total length of the v2 frame starting at buf[i] (needs 3 bytes), or None if not known yet."""
+    if len(buf) - i < 3:
+        return None
+    n = OVERHEAD + buf[i + 1]
+    if buf[i + 2] & 0x01:
+        n += SIGNATURE
+    return n
+
+
+def frame_msgid(frame: bytes) -> int:
+    return frame[7] | (frame[8] << 8) | (frame[9] << 16)
+
+
+def frame_step(frame: bytes) -> int:
+    """The u32 step counter at the start of TILT_STEP_IN/OUT payloads (v2 trims trailing zeros)."""
+    payload = bytes(frame[HEADER:HEADER + frame[1]][:4]).ljust(4, b"\0")
+    return int.from_bytes(payload, "little")
+
+
+class Framer:
+    """Splits a clean byte stream into v2 frames; stray bytes come out as their own chunks."""
+
+    def __init__(self) -> None:
+        self.buf = bytearray()
+
+    def feed(self, data: bytes) -> list[bytes]:
+        self.buf += data
+        out = []
+        while self.buf:
+            if self.buf[0] != STX:
+                j = self.buf.find(bytes([STX]))
+                j = len(self.buf) if j < 0 else j
+                out.append(bytes(self.buf[:j]))
+                del self.buf[:j]
+                continue
+            n = frame_length(self.buf)
+            if n is None or len(self.buf) < n:
+                break
+            out.append(bytes(self.buf[:n]))
+            del self.buf[:n]
+        return out
+
+
+def zero_filler_consumed(kept: int, frame_len: int) -> int:
+    """Zero bytes a target parser holding the first `kept` bytes of a frame takes to finish it."""
+    if kept == 1:          # only STX: the first zero is len 0, a 12-byte frame
+        return OVERHEAD - 1
+    return frame_len - kept
+
+
+class FaultyTransport:
+    """A transport wrapper that damages lockstep frames; see the module docstring."""
+
+    def __init__(self, inner, rate: float, seed: int = 0, kinds=KINDS, delay_s: float = 0.3,
+                 directions=DIRECTIONS) -> None:
+        bad = set(kinds) - set(KINDS)
+        if bad:
+            raise ValueError(f"unknown fault kinds {sorted(bad)} (known: {KINDS})")
+        if not 0.0 <= rate <= 1.0:
+            raise ValueError("rate must be in [0, 1]")
+        self.inner = inner
+        self.rate = float(rate)
+        self.seed = int(seed)
+        self.kinds = tuple(kinds)
+        self.delay_s = float(delay_s)
+        self.directions = tuple(directions)
+        self.name = getattr(inner, "name", "link")
+        self.proc = getattr(inner, "proc", None)
+        self._rng = {d: np.random.default_rng([self.seed, i]) for i, d in enumerate(DIRECTIONS)}
+        self.counts = {d: {k: 0 for k in KINDS} for d in DIRECTIONS}
+        self.garbage_bytes = {d: 0 for d in DIRECTIONS}
+        self.filler_consumed = 0     # see zero_filler_consumed: h2t truncations
+        self.frames = {d: 0 for d in DIRECTIONS}
+        self.log: list[tuple] = []   # (direction, kind, step)
+        self._last_hit_step: int | None = None
+        self._framer = Framer()
+        self._h2t_partial = False
+        self._cut_until = 0.0
+        self.cut_frames = {d: 0 for d in DIRECTIONS}
+        self._rx_ready = bytearray()
+        self._held = {d: None for d in DIRECTIONS}           # reorder
+        self._delayed = {d: [] for d in DIRECTIONS}          # (due, frame)
+
+    # -- transport interface --------------------------------------------------------------------
+    def cut(self, seconds: float) -> None:
+        """Cut the link both ways for `seconds` from now: everything sent or received is lost
+        (counted in cut_frames, not as injected faults). For the failsafe tests."""
+        self._cut_until = time.monotonic() + float(seconds)
+
+    def write(self, data: bytes) -> None:
+        self._release_due()
+        if time.monotonic() < self._cut_until:
+            self.cut_frames["h2t"] += 1
+            return
+        if frame_length(data) != len(data) or data[0] != STX or frame_msgid(data) != MSG_STEP_IN \
+                or "h2t" not in self.directions:
+            self.inner.write(data)   # filler, set-up frames: untouched
+            self._h2t_partial = False
+            return
+        self.frames["h2t"] += 1
+        for chunk in self._apply("h2t", bytes(data)):
+            self.inner.write(chunk)
+
+    def read(self, timeout: float) -> bytes:
+        deadline = time.monotonic() + max(0.0, timeout)
+        while True:
+            self._release_due()
+            if self._rx_ready:
+                out = bytes(self._rx_ready)
+                self._rx_ready.clear()
+                return out
+            now = time.monotonic()
+            left = deadline - now
+            due = [t for t, _ in self._delayed["t2h"] + self._delayed["h2t"]]
+            if due:
+                left = min(left, max(0.0, min(due) - now))
+            data = self.inner.read(max(0.0, left))
+            if data and time.monotonic() < self._cut_until:
+                self.cut_frames["t2h"] += len(self._framer.feed(data))
+                continue
+            if data:
+                for chunk in self._framer.feed(data):
+                    if chunk[0] == STX and frame_msgid(chunk) == MSG_STEP_OUT and "t2h" in self.directions:
+                        self.frames["t2h"] += 1
+                        for c in self._apply("t2h", chunk):
+                            self._rx_ready += c
+                    else:
+                        self._rx_ready += chunk
+            elif time.monotonic() >= deadline and not self._rx_ready:
+                return b""
+
+    def release_all(self) -> None:
+        """Deliver every held or delayed frame now (end of a run)."""
+        for d in DIRECTIONS:
+            frames = [f for _, f in self._delayed[d]]
+            self._delayed[d] = []
+            if self._held[d] is not None:
+                frames.append(self._held[d])
+                self._held[d] = None
+            for f in frames:
+                self._deliver(d, f)
+
+    def pending(self) -> int:
+        return sum(len(self._delayed[d]) + (self._held[d] is not None) for d in DIRECTIONS)
+
+    def close(self) -> None:
+        self.inner.close()
+
+    def wait(self, timeout: float = 5.0):
+        return self.inner.wait(timeout)
+
+    def log_text(self) -> str:
+        return self.inner.log_text() if hasattr(self.inner, "log_text") else ""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    # -- faults ---------------------------------------------------------------------------------
+    def injected_counts(self) -> dict:
+        return {"h2t": dict(self.counts["h2t"]), "t2h": dict(self.counts["t2h"]),
+                "garbage_bytes": dict(self.garbage_bytes), "filler_consumed": self.filler_consumed,
+                "frames": dict(self.frames), "total": sum(sum(v.values()) for v in self.counts.values())}
+
+    def _deliver(self, d: str, frame: bytes) -> None:
+        if d == "h2t":
+            self.inner.write(frame)
+        else:
+            self._rx_ready += frame
+
+    def _release_due(self) -> None:
+        now = time.monotonic()
+        for d in DIRECTIONS:
+            if d == "h2t" and self._h2t_partial:
+                continue   # a late frame must not complete a truncated one: wait for the filler
+            if self._delayed[d] and self._delayed[d][0][0] <= now:
+                keep = []
+                for due, f in self._delayed[d]:
+                    if due <= now:
+                        self._deliver(d, f)
+                    else:
+                        keep.append((due, f))
+                self._delayed[d] = keep
+
+    def _apply(self, d: str, frame: bytes) -> list[bytes]:
+        """The chunks to deliver now for `frame` travelling in direction d."""
+        if self._held[d] is not None:          # reorder: the next frame goes first
+            held, self._held[d] = self._held[d], None
+            return [frame, held]
+        rng = self._rng[d]
+        step = frame_step(frame)
+        hit = rng.random() < self.rate
+        kind = self.kinds[int(rng.integers(len(self.kinds)))] if self.kinds else None
+        if not hit or kind is None or step == self._last_hit_step:
+            return [frame]
+        self._last_hit_step = step
+        self.counts[d][kind] += 1
+        self.log.append((d, kind, step))
+        if kind == "drop":
+            return []
+        if kind == "bitflip":
+            body = [i for i in range(3, len(frame)) if not 7 <= i <= 9]
+            i = body[int(rng.integers(len(body)))]
+            mask = 0
+            while mask == 0:
+                mask = int(rng.integers(1, 256)) & int(rng.choice([0x01, 0x03, 0x07, 0x80, 0xC0, 0xFF]))
+            b = bytearray(frame)
+            b[i] ^= mask
+            return [bytes(b)]
+        if kind == "truncate":
+            kept = int(rng.integers(1, len(frame)))
+            if d == "h2t":
+                self.filler_consumed += zero_filler_consumed(kept, len(frame))
+                self._h2t_partial = True
+            return [frame[:kept]]
+        if kind == "duplicate":
+            return [frame, frame]
+        if kind == "reorder":
+            self._held[d] = frame
+            return []
+        if kind == "delay":
+            self._delayed[d].append((time.monotonic() + self.delay_s, frame))
+            return []
+        if kind == "garbage":
+            n = int(rng.integers(1, 17))
+            g = rng.integers(0, 254, n).astype(np.uint8)      # 0..253, then 253 -> 255
+            g[g == STX] = 0xFF                                 # never 0xFD/0xFE
+            self.garbage_bytes[d] += n
+            return [bytes(g) + frame]
+        raise AssertionError(kind)
+
+
+def reconcile(injected: dict, res, allow_spurious: bool = True) -> dict:
+    """Check the accounting rule of the module docstring on a LockstepResult of a faulty run.
+
+    res.extra must hold "status_before" and res.link_status the final TILT_STATUS (run_lockstep
+    does both when the transport is a FaultyTransport). Returns expected and observed figures and
+    `match`."""
+    h, t = injected["h2t"], injected["t2h"]
+    before = res.extra.get("status_before") or {}
+    after = res.link_status or {}
+
+    def delta(key):
+        return int(after.get(key, 0)) - int(before.get(key, 0))
+
+    resends = int(res.retries)
+    expected_resends = sum(h[k] + t[k] for k in RESEND_KINDS)
+    spurious = resends - expected_resends
+    late = delta("out_of_order")
+    h_repeat = h["duplicate"] + h["reorder"] + h["delay"] - late
+    exp = {
+        "resends": expected_resends + max(spurious, 0),
+        "target_bad_crc": h["bitflip"] + h["truncate"],
+        "target_out_of_order": late,
+        "target_repeats": h_repeat + sum(t[k] for k in RESEND_KINDS) + max(spurious, 0),
+        "host_discarded": h_repeat + t["duplicate"] + t["reorder"] + t["delay"] + max(spurious, 0),
+        "host_bad_frames": t["bitflip"] + t["truncate"] + t["garbage"],
+        "target_parse_errors": (injected["garbage_bytes"]["h2t"] + res.extra.get("filler_bytes", 0)
+                                - injected["filler_consumed"]),
+        "target_unknown_id": 0,
+        "target_failsafe_count": 0,
+    }
+    obs = {
+        "resends": resends,
+        "target_bad_crc": delta("bad_crc"),
+        "target_out_of_order": late,
+        "target_repeats": delta("repeats"),
+        "host_discarded": int(res.stale),
+        "host_bad_frames": int(res.bad_frames),
+        "target_parse_errors": delta("parse_errors"),
+        "target_unknown_id": delta("unknown_id"),
+        "target_failsafe_count": delta("failsafe_count"),
+    }
+    ok = bool(after) and all(exp[k] == obs[k] for k in exp) and 0 <= late <= h["delay"] and spurious >= 0
+    if not allow_spurious:
+        ok = ok and spurious == 0
+    return {"match": ok, "expected": exp, "observed": obs, "spurious_timeouts": spurious,
+            "mismatched": sorted(k for k in exp if exp[k] != obs[k])}
