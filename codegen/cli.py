@@ -99,3 +99,17 @@ def export(model_dir, out_dir, *, exact: bool = False, gains=None, params: Vehic
     man["written"] = sorted([*files, *onnx_files, "manifest.json"])
     write_atomic(out_dir / "manifest.json", json.dumps(man, indent=2, sort_keys=True) + "\n")
     return man
+
+
+EXACT_DIR = Path(__file__).resolve().parent.parent / "build" / "gen" / "exact"
+_fresh: set = set()
+
+
+def exact_controller(out_dir: Path = EXACT_DIR) -> Path:
+    """The exact-model controller (no nets), exported once per process so that a caller never uses a
+    stale build of an older generator. Fast: a second or two."""
+    out = Path(out_dir)
+    if out not in _fresh:
+        export(None, out, exact=True)
+        _fresh.add(out)
+    return out

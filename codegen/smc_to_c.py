@@ -84,7 +84,7 @@ LIBM_MAP = {
     "cos": "tilt_cosf",
     "fabs": "tilt_fabsf",
 }
-# CasADi's own helpers -> inline float code emitted in the generated file (_HELPERS_C).
+# CasADi's own helpers -> inline float code emitted in the generated file, when used (_HELPERS).
 HELPER_MAP = {
     "casadi_sq": "tilt_cg_sq_",
     "casadi_fmin": "tilt_cg_fmin_",
@@ -100,14 +100,18 @@ FORBIDDEN_IDENTIFIERS = frozenset(_LIBM_NAMES + [n + "f" for n in _LIBM_NAMES] +
                                   + ["double", "malloc", "calloc", "realloc", "free", "printf", "INFINITY",
                                      "NAN", "HUGE_VAL", "math"])
 
-_HELPERS_C = """\
+_HELPERS_COMMENT = """\
 /* CasADi's helpers, in float32. fmin/fmax follow C99 (a NaN operand gives the other operand), as
  * std::fmin/std::fmax do in CasADi's float64 evaluation of the same expression. */
+"""
+_HELPERS = {
+    "tilt_cg_sq_": """\
 static inline float tilt_cg_sq_(const float x)
 {
     return x * x;
 }
-
+""",
+    "tilt_cg_fmin_": """\
 static inline float tilt_cg_fmin_(const float x, const float y)
 {
     if (tilt_isnanf(x)) {
@@ -118,7 +122,8 @@ static inline float tilt_cg_fmin_(const float x, const float y)
     }
     return (y < x) ? y : x;
 }
-
+""",
+    "tilt_cg_fmax_": """\
 static inline float tilt_cg_fmax_(const float x, const float y)
 {
     if (tilt_isnanf(x)) {
@@ -129,7 +134,14 @@ static inline float tilt_cg_fmax_(const float x, const float y)
     }
     return (y > x) ? y : x;
 }
-"""
+""",
+}
+
+
+def _helpers_for(kernel: str) -> str:
+    """Only the helpers the kernel calls (an unused static function is a clang -Wunused-function error)."""
+    used = [text for name, text in _HELPERS.items() if name + "(" in kernel]
+    return (_HELPERS_COMMENT + "\n".join(used)) if used else ""
 
 
 class CodegenError(RuntimeError):
@@ -288,7 +300,7 @@ def generate_function(fn: ca.Function, c_name: str, *, title: str, doc: str, spe
         "#if defined(__FAST_MATH__)\n#error \"never build the control path with -ffast-math\"\n#endif\n",
         "/* C99 static assertion: a negative array size stops the build. */\n",
         f"typedef char {c_name}_float_is_binary32_[(sizeof(float) == 4u) ? 1 : -1];\n\n",
-        _HELPERS_C, "\n",
+        _helpers_for(kernel), "\n",
         f"static void {c_name}_kernel_(const float* const* const arg, float* const* const res)\n{{\n",
         kernel,
         "}\n\n",

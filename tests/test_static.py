@@ -37,10 +37,8 @@ def _tool(name: str) -> str:
 
 
 def exact_gen_dir() -> Path:
-    if not (EXACT / "tilt_ctl.c").is_file():
-        from codegen.cli import export
-        export(None, EXACT, exact=True)
-    return EXACT
+    from codegen.cli import exact_controller
+    return exact_controller(EXACT)
 
 
 def _sources(gen: Path) -> list[Path]:

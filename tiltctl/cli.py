@@ -171,6 +171,10 @@ def cmd_export(args) -> dict:
 
 def cmd_hil(args) -> dict:
     from . import hil_run
+    if not 0.0 <= args.fault_rate < 0.5:
+        raise CliError(f"--fault-rate: expected a fraction in [0, 0.5), found {args.fault_rate}")
+    if args.fault_rate and args.target == "sil":
+        raise CliError("--fault-rate needs a link: --target host or m4f")
     traj, ch = flight_setup(args)
     return hil_run.run(args, traj, ch)
 
@@ -263,6 +267,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--port", metavar="DEV", help="a real board's serial port instead of the emulator")
     p.add_argument("--baud", type=int, default=921600, help="serial baud rate with --port (default 921600)")
     p.add_argument("--tlog", metavar="FILE", help="record the link as a .tlog (default build/hil/<target>.tlog)")
+    p.add_argument("--fault-rate", type=float, default=0.0, metavar="P",
+                   help="damage this fraction of the step frames in each direction (drop, bit flip, truncate, "
+                        "duplicate, reorder, garbage, delay; hil/faults.py); the run must stay bit-exact")
+    p.add_argument("--fault-seed", type=_seed, default=0, help="seed of the fault injection (default 0)")
     add_flight_args(p, duration=20.0)
 
     p = add("budget", cmd_budget, "check flash, RAM, stack and per-step instructions against the budget",

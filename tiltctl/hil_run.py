@@ -87,7 +87,8 @@ def run(args, traj: Sinusoid, challenges: Challenges) -> dict:
         tlog.parent.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     out = run_target(target, gen, traj_dict(traj), DT, n, make_plant, x0, xd0, port=args.port, baud=args.baud,
-                     tlog_path=None if target == "sil" else tlog)
+                     tlog_path=None if target == "sil" else tlog,
+                     fault_rate=getattr(args, "fault_rate", 0.0), fault_seed=getattr(args, "fault_seed", 0))
     wall = time.perf_counter() - t0
     res = out.pop("result")
     sil_ref = out.pop("reference")
@@ -112,6 +113,9 @@ def run(args, traj: Sinusoid, challenges: Challenges) -> dict:
             cd = result["command_difference"]
             print(f"  MIL TT-MAE {result['mil_tt_mae']:.5f} (SIL differs by {100 * result['sil_vs_mil_tt_mae_rel']:.3f} %); "
                   f"per-step command difference: w {cd['max_rel_w']:.2e} relative, beta {cd['max_abs_beta_rad']:.2e} rad")
+        if result.get("faults_injected"):
+            print(f"  faults injected: {result['faults_injected']}; recoveries: {result.get('recoveries')}; "
+                  f"accounting {'matches' if result.get('faults_match') else 'DOES NOT MATCH'}")
         if result.get("step_instructions_max"):
             print(f"  instructions per step: max {result['step_instructions_max']}, "
                   f"median {result['step_instructions_median']:.0f}")

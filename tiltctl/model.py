@@ -24,6 +24,10 @@ NX, NU, NV, NXBAR = 12, 8, 8, 6
 NP = len(VehicleParams.VECTOR_FIELDS)
 SIGMA = (1.0, -1.0, 1.0, -1.0)                 # spin directions (MODEL.md section 3)
 THETA_ENVELOPE = math.radians(85.0)            # |theta| beyond this is rejected (Euler singularity)
+# The controller's input range (beyond it: rejected, safe output): |X, Y, Z| <= 1000 m, |phi|, |psi| <=
+# 1000 rad, |theta| <= THETA_ENVELOPE, |velocities| <= 100 m/s, |Euler rates| <= 100 rad/s.  Far outside
+# any flight, and small enough that nothing in the float32 law can overflow.
+STATE_LIMITS = (1000.0, 1000.0, 1000.0, 1000.0, THETA_ENVELOPE, 1000.0) + (100.0,) * 6
 
 
 def azimuths(layout: str) -> tuple[float, ...]:

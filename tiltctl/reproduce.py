@@ -328,6 +328,18 @@ def _write_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+def _write_report(ctx: Context, sections, wall: float, done: bool) -> None:
+    md = [f"# tiltctl reproduce{' (quick)' if ctx.quick else ''}\n",
+          "The paper's experiments re-run on this project's model (MODEL.md). Every number below was "
+          f"measured by this run ({'total' if done else 'so far'} {wall:.0f} s"
+          f"{'' if done else ', still running'}).\n"]
+    for sec in sections:
+        md.append(f"## {sec.title}\n\n{sec.markdown}\n")
+    _write_atomic(ctx.out / "report.md", "\n".join(md))
+    public = {k: v for k, v in ctx.results.items() if not k.startswith("_")}
+    _write_atomic(ctx.out / "results.json", json.dumps(public, indent=1, default=_json_default))
+
+
 def run(out: Path, quick: bool = False, progress: bool = True, stages=None) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -348,15 +360,9 @@ def run(out: Path, quick: bool = False, progress: bool = True, stages=None) -> d
         sec.markdown += f"\n*Stage wall time: {sec.data['stage_wall_s']:.0f} s.*\n"
         ctx.results[name] = sec.data
         sections.append(sec)
+        _write_report(ctx, sections, time.perf_counter() - t0, done=False)   # nothing lost if interrupted
     wall = time.perf_counter() - t0
-    md = [f"# tiltctl reproduce{' (quick)' if quick else ''}\n",
-          "The paper's experiments re-run on this project's model (MODEL.md). Every number below was "
-          f"measured by this run (total {wall:.0f} s).\n"]
-    for sec in sections:
-        md.append(f"## {sec.title}\n\n{sec.markdown}\n")
-    _write_atomic(out / "report.md", "\n".join(md))
-    public = {k: v for k, v in ctx.results.items() if not k.startswith("_")}
-    _write_atomic(out / "results.json", json.dumps(public, indent=1, default=_json_default))
+    _write_report(ctx, sections, wall, done=True)
     return {"report": str(out / "report.md"), "wall_s": wall, "stages": [s.__name__ for s in stages or STAGES],
             "failed": failed, "exit_status": 1 if failed else 0}
 

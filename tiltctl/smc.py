@@ -185,6 +185,7 @@ class SMC:
         self._maps = {}
         self.safe_u = np.r_[[params.w_hover] * 4, [0.0] * 4]
         self._g_level = model.affine(np.zeros(12), params)[1]   # stand-in G for rejected rows
+        self._limits = np.array(model.STATE_LIMITS)
         # Constant inputs converted to CasADi once: numpy -> DM conversion dominates a call.
         self._consts = (ca.DM(self.gains.vector()), ca.DM(params.w_max))
 
@@ -200,7 +201,7 @@ class SMC:
         b = x.shape[0]
         valid = np.isfinite(x).all(axis=1) & np.isfinite(ref).all(axis=1)
         with np.errstate(invalid="ignore"):
-            valid &= np.abs(x[:, 4]) <= model.THETA_ENVELOPE
+            valid &= (np.abs(x) <= self._limits).all(axis=1)
         if valid.all():
             xs, refs = x, ref
         else:
@@ -223,7 +224,7 @@ class SMC:
         s = out[:, PACK["s"]].copy()
         status = np.where(out[:, PACK["saturated"]] > 0, STATUS_SATURATED, STATUS_OK).astype(np.int32)
         singular = valid & ~(out[:, PACK["pivot"]] >= PIVOT_MIN)
-        singular |= valid & ~np.isfinite(u).all(axis=1)
+        singular |= valid & ~(np.isfinite(u).all(axis=1) & np.isfinite(s).all(axis=1))
         status[singular] = STATUS_SINGULAR
         status[~valid] = STATUS_REJECTED
         unsafe = status < 0

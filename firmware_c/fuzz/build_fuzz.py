@@ -17,18 +17,13 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent.parent
 FLAGS = ["-g", "-O1", "-std=c99", "-fsanitize=fuzzer,address,undefined", "-fno-sanitize-recover=all",
-         "-ffp-contract=off", "-fno-math-errno", "-Wall", "-Wextra", "-Werror",
-         # the generated tilt_model_affine.c has unused static inline helpers: clang warns, gcc does not
-         "-Wno-unused-function"]
+         "-ffp-contract=off", "-fno-math-errno", "-Wall", "-Wextra", "-Werror"]
 
 
 def exact_gen_dir() -> Path:
-    gen = REPO / "build" / "gen" / "exact"
-    if not (gen / "tilt_ctl.c").is_file():
-        sys.path.insert(0, str(REPO))
-        from codegen.cli import export
-        export(None, gen, exact=True)
-    return gen
+    sys.path.insert(0, str(REPO))
+    from codegen.cli import exact_controller
+    return exact_controller()
 
 
 def build(gen_dir: Path | None = None) -> Path:

@@ -42,10 +42,8 @@ def _require(tool):
 
 
 def exact_gen_dir() -> Path:
-    if not (EXACT / "tilt_ctl.c").is_file():
-        from codegen.cli import export
-        export(None, EXACT, exact=True)
-    return EXACT
+    from codegen.cli import exact_controller
+    return exact_controller(EXACT)
 
 
 def _define(name: str) -> float:
@@ -72,9 +70,8 @@ def limits():
 def _check_contract(ctl, limits, k, x, xd):
     status, w, beta, s = ctl.step(k, x, xd)
     assert status in STATUSES, status
-    for v in (w, beta):   # the actuator command; s (not sent to the actuators): see the xfail below
+    for v in (w, beta, s):
         assert np.isfinite(v).all(), (status, w, beta, s)
-    assert not np.isnan(s).any(), s
     assert (w >= 0.0).all() and (w <= limits["w_max"]).all(), w
     if status < 0:
         sw, sb, ss = ctl.safe_output()
@@ -128,10 +125,8 @@ def test_named_bad_numbers(ctl, limits):
     assert _check_contract(ctl, limits, 0, np.array([0, 0, 1, 0, 0, 0], np.float32), z) in (0, 1)
 
 
-@pytest.mark.xfail(strict=True, reason="finding for codegen/bundle.py (reported to the lead): the glue "
-                   "checks w and beta for finiteness but not s, and has no position/rate envelope, so a "
-                   "huge finite x (3.4e38) gives status OK with s = inf; the command itself stays finite")
 def test_sliding_surface_is_finite_for_huge_inputs(ctl, limits):
+    """A huge finite state (outside model.STATE_LIMITS) is rejected, so s never overflows to inf."""
     x = np.zeros(6, np.float32)
     x[2] = 3.4028235e38
     status, w, beta, s = ctl.step(0, x, np.zeros(6, np.float32))

@@ -27,11 +27,8 @@ DT = 1e-3
 
 
 def exact_gen_dir() -> Path:
-    """build/gen/exact, exported now if it is not there (fast: no nets)."""
-    if not (EXACT / "tilt_ctl.c").is_file():
-        from codegen.cli import export
-        export(None, EXACT, exact=True)
-    return EXACT
+    from codegen.cli import exact_controller
+    return exact_controller(EXACT)
 
 
 def _scenario():

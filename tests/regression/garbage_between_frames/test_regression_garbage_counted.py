@@ -14,11 +14,8 @@ REPO = Path(__file__).resolve().parent.parent.parent.parent
 
 
 def _exact() -> Path:
-    gen = REPO / "build" / "gen" / "exact"
-    if not (gen / "tilt_ctl.c").is_file():
-        from codegen.cli import export
-        export(None, gen, exact=True)
-    return gen
+    from codegen.cli import exact_controller
+    return exact_controller()
 
 
 def test_garbage_bytes_between_frames_are_counted_exactly():
