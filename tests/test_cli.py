@@ -17,7 +17,7 @@ def run(*args, check=True):
 
 def test_help_for_every_command():
     out = run("--help").stdout
-    for cmd in ("simulate", "reproduce"):
+    for cmd in ("simulate", "collect", "train", "export", "hil", "budget", "bench", "sweep", "reproduce"):
         assert cmd in out
         assert "--json" in run(cmd, "--help").stdout
 

@@ -21,7 +21,8 @@ class AttitudeController:
     name = "attitude"
 
     def __init__(self, params: VehicleParams = NOMINAL, dt: float = 1e-3, seed: int = 0,
-                 kp_pos=1.0, kd_pos=2.0, kp_att=25.0, kd_att=10.0, wrench_dither=0.06, null_dither=0.25):
+                 kp_pos=1.0, kd_pos=2.0, kp_att=25.0, kd_att=10.0, force_dither=3.0, accel_dither=10.0,
+                 null_dither=0.5):
         self.params, self.dt = params, dt
         _, g0 = model.affine(np.zeros(12), params)
         scale = np.r_[[params.m] * 3, params.Ixx, params.Iyy, params.Izz]
@@ -35,10 +36,13 @@ class AttitudeController:
         # Multi-sine dither: three frequencies per channel between 0.5 and 6 rad/s, random phases.
         self.freq = rng.uniform(0.5, 6.0, (8, 3))
         self.phase = rng.uniform(0, 2 * np.pi, (8, 3))
-        w2 = params.w_hover ** 2
-        hover_wrench = np.r_[params.m * params.g * np.ones(3), 0.5 * np.ones(3)]  # N and ~N m scales
-        self.wrench_amp = wrench_dither * hover_wrench * np.r_[1, 1, 1, 0.04, 0.04, 0.04] / 3.0
-        self.null_amp = null_dither * w2 / 3.0
+        # Amplitudes (the sum of three sines peaks at three times these): force dither of ``force_dither``
+        # m/s^2 per axis, torque dither of ``accel_dither`` rad/s^2 per axis, and a null-space dither of
+        # ``null_dither`` times the hover w^2 -- small enough for the PD loops to ride through, large
+        # enough that v spans all eight directions at every attitude of the logs.
+        inertia = np.array([params.Ixx, params.Iyy, params.Izz])
+        self.wrench_amp = np.r_[params.m * force_dither * np.ones(3), inertia * accel_dither] / 3.0
+        self.null_amp = null_dither * params.w_hover ** 2 / 3.0
         self.k = 0
 
     def reset(self, batch: int = 1) -> None:
@@ -64,7 +68,10 @@ class AttitudeController:
                    @ np.array([[c[1], 0, s[1]], [0, 1, 0], [-s[1], 0, c[1]]])
                    @ np.array([[1, 0, 0], [0, c[0], -s[0]], [0, s[0], c[0]]]))
             force = rot.T @ (self.params.m * (acc[i, :3] + [0.0, 0.0, self.params.g]))
-            torque = np.array([self.params.Ixx, self.params.Iyy, self.params.Izz]) * acc[i, 3:]
+            # Euler accelerations to body angular accelerations through W (the W_dot eta_dot and the
+            # gyroscopic terms are ignored: this controller knows no a(x)).
+            w_mat = np.array([[1.0, 0.0, -s[1]], [0.0, c[0], s[0] * c[1]], [0.0, -s[0], c[0] * c[1]]])
+            torque = np.array([self.params.Ixx, self.params.Iyy, self.params.Izz]) * (w_mat @ acc[i, 3:])
             v = self.B_pinv @ (np.r_[force, torque] + wrench_d) + v_null
             u[i] = model.actuator_commands(v)
         status = np.where(u[:, :4].max(axis=1) > self.params.w_max, STATUS_SATURATED, STATUS_OK)

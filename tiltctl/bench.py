@@ -266,7 +266,7 @@ def bench_scaling(quick: bool, progress: bool) -> dict:
     if quick:
         return sweep.scaling(runs=12, duration=0.5, batch=3, durations=(0.5, 1.0, 2.0), cost_seeds=4,
                              progress=False)
-    return sweep.scaling(runs=40, duration=1.0, batch=5, durations=(2.0, 4.0, 8.0), cost_seeds=10,
+    return sweep.scaling(runs=40, duration=2.0, batch=5, durations=(2.0, 4.0, 8.0), cost_seeds=10,
                          progress=False)
 
 

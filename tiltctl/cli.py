@@ -286,6 +286,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="FILE", help="plot of per-step instructions over the flight (PNG)")
     add_flight_args(p, duration=20.0)
 
+    from . import bench, sweep
+    p = add("bench", bench.main_from_args, "every speed figure, each as a ratio against a baseline run alongside",
+            "MIL vs a plain-Python loop, SIL vs MIL, host and QEMU lockstep vs SIL, generated-C inference vs "
+            "onnxruntime and torch, M4F instructions per step vs the MAC floor, reproduce --quick wall time; "
+            "deterministic figures (instruction counts, byte sizes) against tiltctl/bench_baseline.json.")
+    bench.add_arguments(p)
+    p = add("sweep", sweep.main_from_args, "a robustness campaign over seeds and challenge ranges",
+            "Fly the challenged plant over N seeds (optionally drawing wind and servo rate from ranges) at MIL or "
+            "SIL, on a local process pool or a Dask cluster (--scheduler tcp://...); results in a parquet file "
+            "that an interrupted sweep resumes from, a table and a plot.")
+    sweep.add_arguments(p)
+
     p = add("reproduce", cmd_reproduce, "the main job: the whole pipeline on its defaults, one report",
             "Run every stage on its defaults and write a Markdown report with figures and the paper's "
             "tables beside the measured ones.")

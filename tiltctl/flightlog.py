@@ -36,11 +36,12 @@ FLU_TO_FRD = np.array([1.0, -1.0, -1.0])
 def excitation_trajectory(seed: int) -> Sinusoid:
     """A random reference for a log flight, covering the attitudes and rates of the paper's maneuvers."""
     rng = np.random.default_rng(10_000 + seed)
-    amp = np.r_[rng.uniform(1.0, 3.0, 3), np.radians(rng.uniform(20, 35, 2)), np.radians(rng.uniform(180, 400))]
-    freq = np.r_[rng.uniform(0.1, 0.5, 3), rng.uniform(0.1, 0.5, 2), rng.uniform(0.1, 0.35)]
-    phase = rng.uniform(0, 2 * np.pi, 6)
-    phase[3:5] = 0.0        # start level
-    return Sinusoid(tuple(amp), tuple(freq), tuple(phase), name=f"excitation {seed}")
+    # Roll/pitch up to 35 deg at up to 0.5 rad/s, yaw sweeps up to 360 deg at up to 1.6 rad/s of yaw rate
+    # (the test maneuver reaches 1.26): the range the PDP must cover.
+    amp = np.r_[rng.uniform(1.0, 3.0, 3), np.radians(rng.uniform(20, 35, 2)), np.radians(rng.uniform(180, 360))]
+    freq = np.r_[rng.uniform(0.1, 0.5, 3), rng.uniform(0.1, 0.5, 2), rng.uniform(0.1, 0.25)]
+    sign = rng.choice([-1.0, 1.0], 6)    # zero phase (start at the origin, level), random direction
+    return Sinusoid(tuple(sign * amp), tuple(freq), name=f"excitation {seed}")
 
 
 def _mav():

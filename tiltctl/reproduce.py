@@ -150,13 +150,15 @@ def stage_neural_smc(ctx: Context) -> Section:
                      ("MLP PDP", lambda: controllers.make("neural-smc", "mlp", ctx.out / "models" / "pdp-mlp")),
                      ("LSTM PDP", lambda: controllers.make("neural-smc", "lstm", ctx.out / "models" / "pdp-lstm"))):
         base, wall = _flights(mk(), Challenges(), [1], ctx.duration, ctx)
-        ch, wall_ch = _flights(mk(), challenged, seeds, ctx.duration, ctx)
+        # The spread over seeds is for the PDP controllers; the exact-model SMC flies seed 1 only.
+        ch, wall_ch = _flights(mk(), challenged, seeds if "PDP" in name else [1], ctx.duration, ctx)
         tt = np.array([r.tt_mae for r in ch])
         div = [r.seed for r in ch if r.diverged]
         key = name.split()[0].lower()
         paper = PAPER_SMC.get(key, (None, None, None))
-        rows.append([name, paper[0], base[0].tt_mae, paper[1], ch[0].tt_mae, float(np.median(tt)), float(tt.max()),
-                     f"{len(div)}/{len(seeds)}", paper[2], wall, 1e6 * wall / base[0].steps])
+        rows.append([name, paper[0], base[0].tt_mae, paper[1], ch[0].tt_mae,
+                     float(np.median(tt)) if len(ch) > 1 else None, float(tt.max()) if len(ch) > 1 else None,
+                     f"{len(div)}/{len(ch)}", paper[2], wall, 1e6 * wall / base[0].steps])
         data[name] = {"baseline": base[0].summary(), "challenged": [r.summary() for r in ch],
                       "baseline_wall_s": wall, "challenged_wall_s": wall_ch, "diverged_seeds": div}
         base_logs.append(base[0].log)
@@ -247,9 +249,9 @@ def stage_learned_plant(ctx: Context) -> Section:
     from .learned_plant import LearnedPlant
     from .modeldir import load_pdp
     rows, data = [], {}
+    true, _ = _flights(SMC(), Challenges(), [1], ctx.duration, ctx, log_every=100)
     for arch in ("mlp", "lstm"):
         net_a, net_g, _ = load_pdp(ctx.out / "models" / f"pdp-{arch}")
-        true, _ = _flights(SMC(), Challenges(), [1], ctx.duration, ctx, log_every=100)
         learned, _ = sim.simulate(SMC(), [trajectory.maneuver(5)], [1], ctx.duration, log_every=100,
                                   plant=LearnedPlant(net_a, net_g, Challenges(), [1]))
         n = min(len(true[0].log["t"]), len(learned[0].log["t"]))

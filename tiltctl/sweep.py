@@ -391,6 +391,17 @@ def chunks(seeds, size: int):
 
 # ------------------------------------------------------------------------------------ executors
 
+# One BLAS/OpenMP thread per worker process: with workers = cores, more threads only oversubscribe
+# the cores (measured here: about +40 % CPU per run with 2 workers on 2 cores at numpy's default).
+WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def _warm(spec: dict) -> int:
+    run_batch({**spec, "seeds": [99_999], "duration": 0.01})
+    time.sleep(0.3)          # stay busy, so that the next warm-up task goes to another worker
+    return os.getpid()
+
+
 class _LocalPool:
     def __init__(self, workers: int):
         # spawn: workers start clean (no inherited torch / OpenMP threads from the parent)
@@ -399,7 +410,25 @@ class _LocalPool:
         self.workers = workers
 
     def submit(self, fn, arg):
-        return self.ex.submit(fn, arg)
+        # worker processes are spawned inside submit(): they inherit the environment of that moment
+        saved = {k: os.environ.get(k) for k in WORKER_ENV}
+        for k, v in WORKER_ENV.items():
+            os.environ.setdefault(k, v)
+        try:
+            return self.ex.submit(fn, arg)
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+
+    def warm_up(self, spec: dict) -> None:
+        """Start every worker and load the compiled functions (a tiny run) before timing."""
+        seen: set = set()
+        for _ in range(20):
+            futs = [self.submit(_warm, spec) for _ in range(self.workers)]
+            seen |= {f.result() for f in futs}
+            if len(seen) >= self.workers:
+                return
 
     def as_completed(self, futures):
         return concurrent.futures.as_completed(futures)
@@ -655,7 +684,7 @@ def run(cfg: Config, seeds, out: Path, *, plot_path: Path | None = None, workers
 
 # ------------------------------------------------------------------------------------ scaling
 
-def scaling(level: str = "mil", runs: int = 40, duration: float = 1.0, batch: int = 5,
+def scaling(level: str = "mil", runs: int = 40, duration: float = 2.0, batch: int = 5,
             durations=(2.0, 4.0, 8.0), cost_seeds: int = 10, progress: bool = True) -> dict:
     """Throughput of the sweep with 1 and 2 local workers, and the per-run cost against flight duration.
 
@@ -672,10 +701,7 @@ def scaling(level: str = "mil", runs: int = 40, duration: float = 1.0, batch: in
     for w in (1, 2):
         ex = make_executor(w)
         try:
-            # warm-up: start every worker and load the compiled plant/law before timing
-            warm = [ex.submit(run_batch, {**spec0, "seeds": [10_000 + i], "duration": 0.01}) for i in range(w)]
-            for f in warm:
-                f.result()
+            ex.warm_up(spec0)
             with tempfile.TemporaryDirectory(prefix="tiltctl-scaling-") as tmp:
                 res = run(cfg, seeds, Path(tmp) / "s.parquet", batch=batch, executor=ex, progress=progress,
                           make_plot=False)
