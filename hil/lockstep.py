@@ -183,8 +183,18 @@ class Link:
             del buf[:cut]
             self.bad_frames += 1
 
-    def flush_partial(self) -> int:
-        """Drop a half-received frame from the parser; 1 (counted in bad_frames) if there was one."""
+    def flush_partial(self, grace: float = 0.05) -> int:
+        """Drop a half-received frame from the parser; 1 (counted in bad_frames) if there was one.
+
+        A frame whose start has arrived but not its end is first given ``grace`` seconds to complete:
+        on a loaded host a good reply can straddle the step timeout, and dropping it would count a
+        bad frame that no fault caused (it then arrives as a late reply and is discarded instead)."""
+        deadline = time.monotonic() + grace
+        while self._rx and self._rx[0] == 0xFD and time.monotonic() < deadline:
+            data = self.transport.read(max(0.0, deadline - time.monotonic()))
+            if data:
+                self._rx += data
+                self._parse()
         if not self._rx:
             return 0
         self.bad_log.append(bytes(self._rx))

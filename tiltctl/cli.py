@@ -133,14 +133,14 @@ def cmd_train(args) -> dict:
         raise CliError(f"--arch: train pdp takes mlp or lstm, found {args.arch!r}")
     if args.stateful and (args.what != "pdp" or args.arch != "lstm"):
         raise CliError("--stateful applies to train pdp --arch lstm only")
+    if args.what == "direct" and args.targets != "labels":
+        raise CliError("--targets applies to train pdp only")
     ds = dataset.load(args.data)
     out = Path(args.out) if args.out else Path("build/models") / f"{args.what}-{args.arch}"
     if args.what == "pdp":
         m = training.train_pdp(args.arch, ds, out, seed=args.seed, targets=args.targets, stateful=args.stateful,
                                progress=not args.no_progress, quick=args.quick, max_epochs=args.max_epochs)
     else:
-        if args.targets != "labels":
-            raise CliError("--targets applies to train pdp only")
         m = training.train_direct(args.arch, ds, out, seed=args.seed, progress=not args.no_progress,
                                   quick=args.quick, max_epochs=args.max_epochs)
     result = {"out": str(out), "what": args.what, "arch": args.arch, **m}
