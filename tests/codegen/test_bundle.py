@@ -87,10 +87,9 @@ def _traj(tr):
     return {f: np.asarray(getattr(tr, f)) for f in ("amplitude", "frequency", "phase", "offset")}
 
 
-@pytest.mark.parametrize("stateful", [False, True], ids=["stateless", "stateful"])
+@pytest.mark.parametrize("arch, stateful", [("mlp", False), ("lstm", False), ("lstm", True)],
+                         ids=["mlp", "lstm", "lstm-stateful"])   # stateful is an LSTM option
 def test_net_controller_matches_python(tmp_path, arch, stateful):
-    if stateful and arch != "lstm":
-        pytest.skip("stateful is an LSTM option")
     mdir, out, man, SilController = _build(tmp_path, arch, stateful=stateful)
     assert man["source"] == "nets" and set(man["nets"]) == {"a", "G"}
     assert all(0 <= man["nets"][k]["max_abs_err_c_vs_ort"] < 1e-3 for k in ("a", "G"))

@@ -25,7 +25,10 @@ C_ORT_REL = 2e-6
 # max 3.8e-5 for LSTM-G (outputs of order 10), bounded rather than growing over the sequence.
 C_ORT_REL_STATEFUL = 1e-5
 
-needs_arm = pytest.mark.skipif(shutil.which(toolchain.ARM_CC) is None, reason="arm-none-eabi-gcc missing")
+def _require(tool: str) -> None:
+    """A missing tool fails the test loudly (make setup installs them); it is never skipped."""
+    if shutil.which(tool) is None:
+        pytest.fail(f"{tool} is required (make setup installs it)", pytrace=False)
 
 
 def make_net(arch, which, seed=0):
@@ -88,8 +91,8 @@ def test_host_build_is_strict_clean(built, tmp_path):
                             str(tmp_path / "only_header.c"), "-o", str(tmp_path / "h.o")])
 
 
-@needs_arm
 def test_arm_build_has_no_double_instructions(built, tmp_path):
+    _require(toolchain.ARM_CC)
     obj = toolchain.compile_arm_object(built.dir / f"tilt_nn_{built.ident}.c", tmp_path / "net.o",
                                        include_dirs=[built.dir, toolchain.FIRMWARE])
     dis = subprocess.run(["arm-none-eabi-objdump", "-d", str(obj)], capture_output=True, text=True,
@@ -100,11 +103,11 @@ def test_arm_build_has_no_double_instructions(built, tmp_path):
     assert "vfma" not in dis and "vfms" not in dis
 
 
-@needs_arm
-@pytest.mark.skipif(shutil.which("qemu-system-arm") is None, reason="qemu-system-arm missing")
 def test_cortex_m4f_output_bits_equal_the_host_build(built, tmp_path):
     """The project's core promise: the same generated C gives the same float32 bits on x86-64 and
     on the Cortex-M4F (QEMU mps2-an386), here over 100 vectors (consecutive steps if stateful)."""
+    _require(toolchain.ARM_CC)
+    _require("qemu-system-arm")
     from tiltctl.benchmarks import nn_bench
     xs = built.xs[:100]
     if built.stateful:

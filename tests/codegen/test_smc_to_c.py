@@ -296,10 +296,11 @@ def test_bad_arguments(exact_ctl):
     assert exact_ctl.init(_traj(), 1e-3) == 0
 
 
-@pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind not installed")
 def test_law_instruction_count_reported(law_dir, tmp_path, capsys):
     """Instructions per law evaluation on the host (callgrind), for the report; the only assertion
     is a loose sanity bound (the Cortex-M4F budget is checked by the budget tool, not here)."""
+    if shutil.which("valgrind") is None:
+        pytest.fail("valgrind is required (make setup installs it)", pytrace=False)
     main = tmp_path / "bench.c"
     main.write_text(
         '#include "tilt_smc_law.h"\n'
