@@ -52,14 +52,7 @@ void tilt_atan2f_v(const float* const y, const float* const x, float* const r, c
 # Callgrind driver: drv_<f> calls <f> N_CALLS times on a table of inputs in the ranges the
 # controller uses; drv_identity measures the loop + call + load/store overhead, subtracted below.
 N_CALLS = 100000
-DRIVER_C = r"""
-#include <math.h>
-#include <stdint.h>
-#include <stdio.h>
-#include <string.h>
-#include "tilt_math.h"
-#define N_IN 4096u
-#define N_CALLS %(n_calls)du
+_INPUTS_C = r"""
 static float in_a[N_IN];
 static float in_b[N_IN];
 static volatile float sink;
@@ -75,7 +68,17 @@ static void fill(const float lo, const float hi)
     uint32_t i;
     for (i = 0u; i < N_IN; ++i) { in_a[i] = uni(lo, hi); in_b[i] = uni(lo, hi); }
 }
-__attribute__((noinline)) static float identity(const float x) { sink = 0.0f; return x; }
+"""
+
+DRIVER_C = r"""
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+#include "tilt_math.h"
+#define N_IN 4096u
+#define N_CALLS %(n_calls)du
+%(inputs)s__attribute__((noinline)) static float identity(const float x) { sink = 0.0f; return x; }
 __attribute__((noinline)) static float ref_sigmoid(const float x) { return 1.0f / (1.0f + expf(-x)); }
 __attribute__((noinline)) static float ref_sqrt(const float x) { return sqrtf(x); }
 __attribute__((noinline)) static float ref_fourth_root(const float x) { return sqrtf(sqrtf(x)); }
@@ -236,21 +239,7 @@ ARM_COST_C = r"""
 #define N_CALLS %(n_calls)du
 void tilt_sh_put_hex(const uint32_t v);
 int tilt_bare_main(void);
-static float in_a[N_IN];
-static float in_b[N_IN];
-static volatile float sink;
-static uint32_t lcg_state = 12345u;
-static float uni(const float lo, const float hi)
-{
-    lcg_state = lcg_state * 1664525u + 1013904223u;
-    return lo + (hi - lo) * ((float)(lcg_state >> 8) * (1.0f / 16777216.0f));
-}
-static void fill(const float lo, const float hi)
-{
-    uint32_t i;
-    for (i = 0u; i < N_IN; ++i) { in_a[i] = uni(lo, hi); in_b[i] = uni(lo, hi); }
-}
-#define SYST_CSR (*(volatile uint32_t*)0xE000E010u)
+%(inputs)s#define SYST_CSR (*(volatile uint32_t*)0xE000E010u)
 #define SYST_RVR (*(volatile uint32_t*)0xE000E014u)
 #define SYST_CVR (*(volatile uint32_t*)0xE000E018u)
 __attribute__((noinline)) static float identity(const float x) { sink = 0.0f; return x; }
@@ -283,7 +272,7 @@ def arm_cost_table(work_dir: Path) -> dict:
     """Cortex-M4F instructions per call (QEMU -icount), tilt_ vs newlib, loop overhead out."""
     work_dir = Path(work_dir)
     src = work_dir / "tilt_arm_cost.c"
-    src.write_text(ARM_COST_C % {"n_calls": ARM_N_CALLS})
+    src.write_text(ARM_COST_C % {"n_calls": ARM_N_CALLS, "inputs": _INPUTS_C})
     elf = build_arm_elf(work_dir, [src], "tilt_arm_cost", with_newlib=True)
     words = run_qemu(elf, icount=True).split()
     if len(words) != len(ARM_COST_TAGS):
@@ -314,7 +303,7 @@ def build_vector_lib(out_dir: Path) -> Path:
 def build_driver(out_dir: Path) -> Path:
     out_dir = Path(out_dir)
     src = out_dir / "tilt_math_driver.c"
-    src.write_text(DRIVER_C % {"n_calls": N_CALLS})
+    src.write_text(DRIVER_C % {"n_calls": N_CALLS, "inputs": _INPUTS_C})
     # -fno-builtin so gcc cannot fold or inline the glibc calls it is compared with.
     return toolchain.compile_host_exe([TILT_MATH_C, src], out_dir / "tilt_math_driver",
                                       include_dirs=[toolchain.FIRMWARE], extra_flags=["-fno-builtin"])
