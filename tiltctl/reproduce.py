@@ -219,8 +219,10 @@ def stage_flight_logs(ctx: Context) -> Section:
     paths = flightlog.record(ctx.out / "logs", flights=n, duration=dur, progress=ctx.progress)
     ds = flightlog.log_dataset({"train": paths[:-1], "validation": paths[-1:]}, ctx.results["_dataset"])
     out = ctx.out / "models" / "pdp-lstm-logs"
+    # Every other log sample (100 Hz logs: 50 Hz is plenty) and at most 300 epochs keep this stage to
+    # a few minutes on 2 cores; the joint structured fit stops improving well before that.
     m = training.train_pdp("lstm", ds, out, targets="structured", progress=ctx.progress, quick=ctx.quick,
-                           half_data=False)
+                           half_data=True, **({} if ctx.quick else {"max_epochs": 300}))
     challenged = Challenges.parse(None, all_on=True)
     rows, logs = [], []
     for label, ch in (("baseline", Challenges()), ("challenged seed 1", challenged)):
@@ -236,8 +238,10 @@ def stage_flight_logs(ctx: Context) -> Section:
           "Training sees the logs only: states, commands, and accelerations estimated by central differences; "
           "the loss is the structured x_bar_ddot = a_hat + G_hat v. The test split (maneuver 5 of the SMC data "
           "set, with exact labels) is used only to evaluate.\n\n"
-          + table(["item", "test MAE (phys)", "test MAE (norm)"],
-                  [[k, mae[k]["test"]["mae"], mae[k]["test"].get("mae_norm")] for k in mae if "test" in mae[k]])
+          + table(["item", "log-trained test MAE (phys)", "label-trained LSTM test MAE (phys)"],
+                  [[k, mae[k]["test"]["mae"],
+                    ctx.results.get("train_pdp", {}).get("lstm", {}).get("mae", {}).get(k, {}).get("test", {}).get("mae")]
+                   for k in ("a", "G", "accel") if k in mae and "test" in mae[k]])
           + "\n\nNeural SMC with the log-trained PDP on the test trajectory:\n\n"
           + table(["plant", "TT-MAE", "diverged"], rows) + f"\n\n![log-trained]({fig.name})\n")
     return Section("Training from flight logs (the paper's claim)", md, {"train": m, "flights": rows,
