@@ -6,29 +6,12 @@ import pytest
 import torch
 
 from codegen import onnx_export
-from tiltctl.nets import make_pdp
+from random_nets import inputs_for, make_net
 
 NETS = [("mlp", "a"), ("mlp", "G"), ("lstm", "a"), ("lstm", "G")]
 # onnxruntime vs torch (both float32): measured <= 7.2e-7 on these nets (outputs of order 10);
 # the bound is relative to the output scale.
 ORT_TORCH_REL = 1e-6
-
-
-def make_net(arch, which, seed=0):
-    torch.manual_seed(seed)
-    net = make_pdp(arch, which)
-    x = torch.randn(1000, net.n_in, dtype=torch.float64) * 0.5 + 0.2
-    y = torch.randn(1000, net.n_out, dtype=torch.float64) * 3.0 - 1.0
-    net.set_scaling(x, y)
-    with torch.no_grad():                       # random (untrained) weights, not the init defaults
-        for p in net.parameters():
-            p.add_(0.3 * torch.randn_like(p))
-    return net.eval()
-
-
-def inputs_for(net, n, seed=1):
-    rng = np.random.default_rng(seed)
-    return (net.x_mean.numpy() + net.x_std.numpy() * 1.5 * rng.standard_normal((n, net.n_in))).astype(np.float32)
 
 
 @pytest.fixture(scope="module", params=NETS, ids=lambda p: f"{p[0]}_{p[1]}")

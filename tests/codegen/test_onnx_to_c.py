@@ -14,7 +14,7 @@ from onnx import TensorProto, helper, numpy_helper
 
 from codegen import filters, onnx_export, onnx_to_c, toolchain
 from codegen.onnx_to_c import SpecError
-from tiltctl.nets import make_pdp
+from random_nets import inputs_for, make_net
 
 NETS = [("mlp", "a"), ("mlp", "G"), ("lstm", "a"), ("lstm", "G")]
 N_CHECK = 1000
@@ -29,23 +29,6 @@ def _require(tool: str) -> None:
     """A missing tool fails the test loudly (make setup installs them); it is never skipped."""
     if shutil.which(tool) is None:
         pytest.fail(f"{tool} is required (make setup installs it)", pytrace=False)
-
-
-def make_net(arch, which, seed=0):
-    torch.manual_seed(seed)
-    net = make_pdp(arch, which)
-    x = torch.randn(1000, net.n_in, dtype=torch.float64) * 0.5 + 0.2
-    y = torch.randn(1000, net.n_out, dtype=torch.float64) * 3.0 - 1.0
-    net.set_scaling(x, y)
-    with torch.no_grad():
-        for p in net.parameters():
-            p.add_(0.3 * torch.randn_like(p))
-    return net.eval()
-
-
-def inputs_for(net, n, seed=1):
-    rng = np.random.default_rng(seed)
-    return (net.x_mean.numpy() + net.x_std.numpy() * 1.5 * rng.standard_normal((n, net.n_in))).astype(np.float32)
 
 
 class Built:
