@@ -9,7 +9,6 @@ import subprocess
 import numpy as np
 import onnx
 import pytest
-import torch
 from onnx import TensorProto, helper, numpy_helper
 
 from codegen import filters, onnx_export, onnx_to_c, toolchain
