@@ -196,6 +196,11 @@ class QemuTransport(Transport):
     Python listens first and QEMU connects (``-serial tcp:127.0.0.1:PORT,nodelay=on``), so nothing
     the firmware sends at boot is lost. ``-icount shift=7,align=off,sleep=off`` makes SysTick count
     exactly 3.2 ticks per instruction; semihosting is on so the firmware can exit with a status.
+
+    Reads busy-wait for up to ``spin_s`` before they block in select: QEMU hands input to the guest
+    one byte per main-loop iteration, and it iterates faster while the host CPU is kept busy
+    (TARGET.md: a 1.3 ms round trip busy, 8-12 ms idle). Measured on the LSTM lockstep flight,
+    2 cores: 166 steps/s blocking, 560 spinning. ``spin_s=0`` blocks at once.
     """
 
     name = "qemu"
@@ -203,9 +208,9 @@ class QemuTransport(Transport):
     def __init__(self, elf: Path, icount: str | None = "shift=7,align=off,sleep=off",
                  machine: str = "mps2-an386", log_path: Path | None = None,
                  connect_timeout: float = 10.0, extra: list[str] | None = None,
-                 spin: bool = False) -> None:
+                 spin_s: float = 0.02) -> None:
         super().__init__()
-        self.spin = spin
+        self.spin_s = spin_s
         if shutil.which(QEMU) is None:
             raise TransportError(f"{QEMU} not found on PATH (apt-get install qemu-system-arm)")
         self._listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
@@ -257,22 +262,21 @@ class QemuTransport(Transport):
             self._sock.setblocking(False)
 
     def read(self, timeout: float) -> bytes:
-        if self.spin:
-            # Busy-wait: QEMU hands input to the guest one byte per main-loop iteration and a busy
-            # host wakes its threads faster (TARGET.md: 1.3 ms vs 8-12 ms round trips).
-            deadline = time.monotonic() + timeout
-            while True:
-                try:
-                    data = self._sock.recv(65536)
-                    if not data:
-                        return b""
-                    return data
-                except (BlockingIOError, InterruptedError):
-                    pass
-                except OSError:
-                    return b""
-                if time.monotonic() >= deadline:
-                    return b""
+        start = time.monotonic()
+        spin_until = start + min(timeout, self.spin_s)
+        while True:
+            try:
+                data = self._sock.recv(65536)
+                if not data:  # QEMU closed the connection (it exited)
+                    time.sleep(min(timeout, 0.01))
+                return data
+            except (BlockingIOError, InterruptedError):
+                pass
+            except OSError:
+                return b""
+            if time.monotonic() >= spin_until:
+                break
+        timeout -= time.monotonic() - start
         r, _, _ = select.select([self._sock], [], [], max(0.0, timeout))
         if not r:
             return b""

@@ -1,6 +1,7 @@
 """The CasADi rendition of the PDP nets equals torch (to rounding), and drives the fused neural SMC
 and the learned-model simulator."""
 import numpy as np
+import pytest
 import torch
 
 from tiltctl import model, sim, trajectory
@@ -86,3 +87,57 @@ def test_compiled_functions_equal_the_vm():
     args = (xs, np.r_[rng.uniform(500, 800, 4), rng.uniform(-1, 1, 4)], params, np.array([0.3, -0.2, 0.0]),
             np.array([1e-3, 1e-4, 1.0, 2.6, 1.0]))
     np.testing.assert_allclose(np.asarray(fc(*args)), np.asarray(f(*args)), rtol=1e-13, atol=1e-13)
+
+
+def test_batched_call_equals_the_plain_mapped_call():
+    """tiltctl.jit.BatchedCall: the zero-copy buffer gives the plain call's numbers, rows are flights,
+    1-D arguments broadcast, None keeps the last value, and results are overwritten in place."""
+    from tiltctl.jit import BatchedCall
+    from tiltctl.plant import step_function
+    f = step_function("+", 4)
+    rng = np.random.default_rng(1)
+    b = 3
+    xs = np.c_[rng.uniform(-1, 1, (b, 12)), rng.uniform(500, 800, (b, 4)), rng.uniform(-1, 1, (b, 4))]
+    cmd = np.c_[rng.uniform(500, 800, (b, 4)), rng.uniform(-1, 1, (b, 4))]
+    params = NOMINAL.replace(e=0.05).vector()
+    wind = rng.uniform(-0.3, 0.3, (b, 3))
+    cfg = np.array([1e-3, 1e-4, 1.0, 2.6, 1.0])
+    want = np.asarray(f.map(b)(xs.T, cmd.T, params, wind.T, cfg)).T
+    call = BatchedCall(f, b)
+    got = call.call(xs, cmd, params, wind, cfg)[0]
+    np.testing.assert_array_equal(got, want)
+    first = got.copy()
+    again = call.call(xs[::-1].copy(), None, None, None, None)[0]
+    assert again is got                                   # the same array, overwritten
+    want_rev = np.asarray(f.map(b)(xs[::-1].T, cmd.T, params, wind.T, cfg)).T
+    np.testing.assert_array_equal(again, want_rev)
+    assert not np.array_equal(first, again)
+
+
+def test_batched_call_rejects_sparse_inputs():
+    import casadi as ca
+    from tiltctl.jit import BatchedCall
+    x = ca.SX.sym("x", ca.Sparsity.diag(3))
+    with pytest.raises(ValueError, match="sparse"):
+        BatchedCall(ca.Function("f", [x], [ca.sum1(ca.sum2(x))]), 2)
+
+
+def test_learned_plant_step_keeps_the_nets_called_and_compiles():
+    """The learned plant's RK4 calls the nets' accel function (MX) instead of inlining 16 copies: same
+    numbers as the inlined SX step, and small enough for tiltctl.jit to compile."""
+    from tiltctl.jit import MAX_INSTRUCTIONS, compiled
+    from tiltctl.learned_plant import learned_accel_function
+    from tiltctl.plant import rk4_step_function
+    na, ng, _ = scaled_nets("lstm")
+    acc = learned_accel_function(na, ng)
+    inlined, called = rk4_step_function(acc, 4), rk4_step_function(acc, 4, inline=False)
+    assert called.n_instructions() < MAX_INSTRUCTIONS < inlined.n_instructions()
+    rng = np.random.default_rng(2)
+    args = (np.r_[rng.uniform(-0.5, 0.5, 12), rng.uniform(500, 800, 4), rng.uniform(-1, 1, 4)],
+            np.r_[rng.uniform(500, 800, 4), rng.uniform(-1, 1, 4)], NOMINAL.vector(), np.zeros(3),
+            np.array([1e-3, 1e-4, 1.0, 2.6, 1.0]))
+    ref = np.asarray(inlined(*args))
+    np.testing.assert_allclose(np.asarray(called(*args)), ref, rtol=1e-13, atol=1e-12)
+    fc = compiled(called)
+    assert fc is not called
+    np.testing.assert_allclose(np.asarray(fc(*args)), ref, rtol=1e-13, atol=1e-12)

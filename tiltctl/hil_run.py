@@ -41,6 +41,10 @@ def gen_dir_for(args) -> tuple[Path, str]:
 
 
 def python_controller(args, source: str):
+    """The Python design the SIL run is compared with (None: an exported directory of unknown origin,
+    unless ``args.mil_model`` names the model it was exported from)."""
+    if getattr(args, "mil_model", None):
+        source = str(args.mil_model)
     if source == "exact" or args.exact:
         return controllers.make("smc")
     if source == "exported":
@@ -92,6 +96,8 @@ def run(args, traj: Sinusoid, challenges: Challenges) -> dict:
     wall = time.perf_counter() - t0
     res = out.pop("result")
     sil_ref = out.pop("reference")
+    if getattr(args, "keep_result", False):
+        out["_lockstep"] = res
     metrics = plants[-1].metrics()
     result = {k: v for k, v in out.items()}
     result.update(metrics)
@@ -122,11 +128,30 @@ def run(args, traj: Sinusoid, challenges: Challenges) -> dict:
     return result
 
 
+def budget_of_run(gen: Path, source: str, res, bit_exact: bool, budget_file: Path, plot=None,
+                  traj_name: str = "") -> dict:
+    """The budget report of one finished M4F lockstep run ``res`` (its per-step instruction counts)."""
+    from hil.budget import check_budget
+    from hil.build import build_firmware
+    elf = build_firmware("m4f", gen)
+    rep = check_budget(elf, budget_file, step_costs=res.cost)
+    result = {"target": "m4f", "controller": source, "gen_dir": str(gen), "elf": str(elf),
+              "budget_file": str(budget_file), "steps": res.steps, "bit_exact": bit_exact,
+              **{k: rep[k] for k in ("ok", "flash_bytes", "ram_bytes", "stack_bytes", "step_instructions_max",
+                                     "step_instructions_p99", "step_instructions_median", "cycles_per_period",
+                                     "step_period_fraction_at_1_cpi", "checks", "failed")},
+              "exit_status": 0 if rep["ok"] else 1}
+    if plot:
+        from .plots import cost_figure
+        cost_figure(np.arange(res.steps) * DT, res.cost, plot, rep["checks"], f"per-step instructions, {traj_name}")
+        result["plot"] = str(plot)
+    return result
+
+
 def run_budget(args, traj: Sinusoid, challenges: Challenges) -> dict:
     """``tiltctl budget``: sizes and stack from the M4F ELF, per-step instructions from a whole QEMU
     flight (-icount, exact), all against hil/budget_m4f.json; exit status 1 when a limit is crossed."""
-    from hil.budget import DEFAULT_BUDGET, check_budget
-    from hil.build import build_firmware
+    from hil.budget import DEFAULT_BUDGET
     from hil.plant_link import PlantLink, traj_dict
     from hil.targets import run_target
     budget_file = Path(args.budget) if args.budget else DEFAULT_BUDGET
@@ -134,23 +159,11 @@ def run_budget(args, traj: Sinusoid, challenges: Challenges) -> dict:
     n = int(round(args.duration / DT))
     out = run_target("m4f", gen, traj_dict(traj), DT, n, lambda: PlantLink(traj, challenges, args.seed, DT),
                      np.zeros(6, np.float32), np.zeros(6, np.float32))
-    res = out["result"]
-    elf = build_firmware("m4f", gen)
-    rep = check_budget(elf, budget_file, step_costs=res.cost)
-    result = {"target": "m4f", "controller": source, "gen_dir": str(gen), "elf": str(elf),
-              "budget_file": str(budget_file), "steps": res.steps, "bit_exact": out["bit_exact"],
-              **{k: rep[k] for k in ("ok", "flash_bytes", "ram_bytes", "stack_bytes", "step_instructions_max",
-                                     "step_instructions_p99", "step_instructions_median", "cycles_per_period",
-                                     "step_period_fraction_at_1_cpi", "checks", "failed")},
-              "exit_status": 0 if rep["ok"] else 1}
-    if args.plot:
-        from .plots import cost_figure
-        cost_figure(np.arange(res.steps) * DT, res.cost, args.plot, rep["checks"], f"per-step instructions, {traj.name}")
-        result["plot"] = str(args.plot)
+    rep = budget_of_run(gen, source, out["result"], out["bit_exact"], budget_file, args.plot, traj.name)
     if not args.json:
         print(f"budget ({budget_file.name}) for {source}: {'ok' if rep['ok'] else 'FAILED: ' + ', '.join(rep['failed'])}")
         for c in rep["checks"]:
             print(f"  {c['name']:24s} {c['value']!s:>10} <= {c['limit']!s:>10}  {'ok' if c['ok'] else 'OVER'}")
         print(f"  per step: median {rep['step_instructions_median']:.0f}, p99 {rep['step_instructions_p99']:.0f} "
               f"instructions ({100 * rep['step_period_fraction_at_1_cpi']:.1f} % of a 1 kHz period at 1 instruction/cycle)")
-    return result
+    return rep

@@ -17,6 +17,7 @@ import tempfile
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 CACHE = Path(__file__).resolve().parent.parent / "build" / "cache" / "casadi"
 MAX_INSTRUCTIONS = 40_000   # larger graphs (e.g. a 64-substep test plant) compile slowly: keep the VM
@@ -47,3 +48,39 @@ def compiled(fn: ca.Function) -> ca.Function:
     ext = ca.external(fn.name(), str(so))
     _loaded[key] = ext
     return ext
+
+
+class BatchedCall:
+    """``fn`` mapped over a batch of B and evaluated through CasADi's zero-copy FunctionBuffer.
+
+    A plain call converts every argument numpy -> DM and every result DM -> numpy, about 60 us of a
+    70 us step; the buffer evaluates in place in about 5 us.  Each argument and result lives in a
+    preallocated C-order (B, n) array, which is exactly the column-major (n, B) layout of the mapped
+    function, so rows are flights.  ``call(*args)`` copies each argument in (a 1-D value is
+    broadcast to every flight, None keeps what is there) and returns the result arrays themselves:
+    they are overwritten by the next call, so copy what you keep.
+    """
+
+    def __init__(self, fn: ca.Function, batch: int):
+        for i in range(fn.n_in()):
+            if not fn.sparsity_in(i).is_dense():
+                raise ValueError(f"{fn.name()}: input {i} is sparse; BatchedCall needs dense inputs")
+        for i in range(fn.n_out()):
+            if not fn.sparsity_out(i).is_dense():
+                raise ValueError(f"{fn.name()}: output {i} is sparse; BatchedCall needs dense outputs")
+        self.batch = batch
+        self._mapped = fn.map(batch)            # the buffer holds raw pointers: keep everything alive
+        self._buf, self._eval = self._mapped.buffer()
+        self.args = [np.zeros((batch, fn.nnz_in(i))) for i in range(fn.n_in())]
+        self.results = [np.zeros((batch, fn.nnz_out(i))) for i in range(fn.n_out())]
+        for i, a in enumerate(self.args):
+            self._buf.set_arg(i, memoryview(a))
+        for i, r in enumerate(self.results):
+            self._buf.set_res(i, memoryview(r))
+
+    def call(self, *args) -> list[np.ndarray]:
+        for dst, src in zip(self.args, args):
+            if src is not None:
+                dst[...] = src
+        self._eval()
+        return self.results

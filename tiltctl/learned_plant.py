@@ -28,4 +28,4 @@ class LearnedPlant(Plant):
             raise ValueError("--plant learned: the params and wind challenges belong to the true plant; "
                              "the learned model can take motor-lag, servo-rate and actuation-error only")
         super().__init__(challenges, seeds, NOMINAL, dt, substeps,
-                         step_fn=rk4_step_function(learned_accel_function(net_a, net_g), substeps))
+                         step_fn=rk4_step_function(learned_accel_function(net_a, net_g), substeps, inline=False))

@@ -23,6 +23,7 @@ from .params import NOMINAL, VehicleParams
 NX, NU, NV, NXBAR = 12, 8, 8, 6
 NP = len(VehicleParams.VECTOR_FIELDS)
 SIGMA = (1.0, -1.0, 1.0, -1.0)                 # spin directions (MODEL.md section 3)
+STATE_NAMES = ("X", "Y", "Z", "phi", "theta", "psi", "X_dot", "Y_dot", "Z_dot", "phi_dot", "theta_dot", "psi_dot")
 THETA_ENVELOPE = math.radians(85.0)            # |theta| beyond this is rejected (Euler singularity)
 # The controller's input range (beyond it: rejected, safe output): |X, Y, Z| <= 1000 m, |phi|, |psi| <=
 # 1000 rad, |theta| <= THETA_ENVELOPE, |velocities| <= 100 m/s, |Euler rates| <= 100 rad/s.  Far outside

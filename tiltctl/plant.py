@@ -16,7 +16,7 @@ import casadi as ca
 import numpy as np
 
 from . import model
-from .jit import compiled
+from .jit import BatchedCall, compiled
 from .params import NOMINAL, VehicleParams, challenged
 
 CHALLENGES = ("motor-lag", "servo-rate", "actuation-error", "params", "wind")
@@ -99,14 +99,17 @@ def step_function(layout: str, substeps: int) -> ca.Function:
     return rk4_step_function(model.functions(layout)["accel"], substeps)
 
 
-def rk4_step_function(accel: ca.Function, substeps: int) -> ca.Function:
+def rk4_step_function(accel: ca.Function, substeps: int, inline: bool = True) -> ca.Function:
     """One control step of RK4 on ``substeps`` sub-intervals for an acceleration function
-    accel(x[12], u[8], p[9], f_ext[3]) -> x_bar_ddot[6], with the actuators solved exactly."""
-    xs = ca.SX.sym("xs", NS)
-    cmd = ca.SX.sym("cmd", 8)
-    p = ca.SX.sym("p", model.NP)
-    f_ext = ca.SX.sym("f_ext", 3)
-    cfg = ca.SX.sym("cfg", 5)
+    accel(x[12], u[8], p[9], f_ext[3]) -> x_bar_ddot[6], with the actuators solved exactly.
+    ``inline=False`` keeps accel a called function (an MX graph): for a large accel, such as a learned
+    model's networks, 16 inlined copies would be too big to compile."""
+    sym = ca.SX if inline else ca.MX
+    xs = sym.sym("xs", NS)
+    cmd = sym.sym("cmd", 8)
+    p = sym.sym("p", model.NP)
+    f_ext = sym.sym("f_ext", 3)
+    cfg = sym.sym("cfg", 5)
     dt, tau, lag_on, rate, rate_on = (cfg[i] for i in range(5))
     w0, b0 = xs[12:16], xs[16:20]
     w_cmd, b_cmd = cmd[:4], cmd[4:]
@@ -140,12 +143,12 @@ class Plant:
         self.seeds = list(seeds)
         self.batch = len(self.seeds)
         self.draws = [Draw.from_seed(s, nominal) for s in self.seeds]
-        self._fn = compiled(step_fn or step_function(self.params.layout, substeps)).map(self.batch)
+        self._step = BatchedCall(compiled(step_fn or step_function(self.params.layout, substeps)), self.batch)
         c = challenges
-        # Constant inputs converted to CasADi once: numpy -> DM conversion dominates a call.
-        self._cfg = ca.DM([dt, c.motor_tau, float(c.motor_lag),
-                           math.radians(c.servo_rate_dps), float(c.servo_rate)])
-        self._pvec = ca.DM(self.params.vector())
+        # Per-flight step configuration, one row per flight (the sweep varies the servo rate per flight).
+        self.cfg = np.tile([dt, c.motor_tau, float(c.motor_lag), math.radians(c.servo_rate_dps),
+                            float(c.servo_rate)], (self.batch, 1))
+        self._step.args[2][...] = self.params.vector()
         self.state = np.zeros((self.batch, NS))
 
     def reset(self, x0=None) -> None:
@@ -182,8 +185,8 @@ class Plant:
         """Advance every flight by one control period under commands u (B, 8) applied from time t.
         Flights with active[i] False are frozen (diverged)."""
         cmd = self.actual_commands(u)
-        nxt = np.asarray(self._fn(self.state.T, cmd.T, self._pvec, self.wind(t).T, self._cfg)).T
+        nxt = self._step.call(self.state, cmd, None, self.wind(t), self.cfg)[0]
         if active is None:
-            self.state = nxt
+            self.state = nxt.copy()
         else:
             self.state[active] = nxt[active]

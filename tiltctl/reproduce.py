@@ -49,6 +49,13 @@ def fmt(v, digits=4) -> str:
     return f"{v:.{digits}g}"
 
 
+def reached(ours, paper) -> str:
+    """Verdict of a lower-is-better figure against the paper's."""
+    if ours is None or paper is None:
+        return "-"
+    return "reached" if ours <= paper else "NOT reached"
+
+
 def table(header: list[str], rows: list[list]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(c if isinstance(c, str) else fmt(c) for c in row) + " |" for row in rows]
@@ -118,9 +125,10 @@ def stage_train_pdp(ctx: Context) -> Section:
         for which in ("a", "G"):
             pm = PAPER_PDP_MAE[(arch, which)]
             mae = m["mae"][which]
+            comparable = mae["test"]["mae"] if which == "a" else mae["test"]["mae_norm"]
             rows.append([arch.upper(), which, pm[0], pm[1], mae["train"]["mae"], mae["test"]["mae"],
-                         mae["train"]["mae_norm"], mae["test"]["mae_norm"], pm[2], m["params"][which],
-                         m["epochs"][which], m["wall_s"][which]])
+                         mae["train"]["mae_norm"], mae["test"]["mae_norm"], reached(comparable, pm[1]),
+                         pm[2], m["params"][which], m["epochs"][which], m["wall_s"][which]])
     md = ("MAE of the predicted a and G against the exact model's, train split (the half used) and test split "
           "(maneuver 5). *phys*: physical units (a: m/s^2 and rad/s^2; G: the entries of "
           "d x_bar_ddot / d v, order 1e-6 to 1e-4). *norm*: each output column's error divided by that "
@@ -128,9 +136,48 @@ def stage_train_pdp(ctx: Context) -> Section:
           "The paper gives no units or scaling for G: its 0.2 / 0.08 cannot be physical (all G entries are "
           "below 2e-4), so the comparable figure for G is the normalised one; for a the physical one is.\n\n"
           + table(["net", "item", "paper train", "paper test", "ours train (phys)", "ours test (phys)",
-                   "ours train (norm)", "ours test (norm)", "paper params", "our params", "epochs", "train s"],
-                  rows))
+                   "ours train (norm)", "ours test (norm)", "paper test", "paper params", "our params", "epochs",
+                   "train s"], rows)
+          + "\n\n*paper test*: our comparable test figure (a: phys, G: norm) against the paper's test MAE.\n"
+          + _pdp_misses(rows, input_coverage(ds), ctx.quick))
+    data["input_coverage"] = input_coverage(ds)
     return Section("Plant dynamics predictors (paper Table 'Performance comparison')", md, data)
+
+
+def input_coverage(ds) -> dict:
+    """Per split, how far the a-net's inputs (angles and rates) leave the range of the training split:
+    the fraction of samples with an input outside it by more than 1 % of that range, and the largest
+    excess per input."""
+    from .nets import A_INPUTS
+    from .model import STATE_NAMES
+    train = ds.splits["train"]["x"][:, A_INPUTS]
+    lo, hi = train.min(axis=0), train.max(axis=0)
+    out = {}
+    for split in ("validation", "test"):
+        x = ds.splits[split]["x"][:, A_INPUTS]
+        excess = np.maximum(lo - x, 0.0) + np.maximum(x - hi, 0.0)
+        out[split] = {"fraction_outside": float((excess > 0.01 * (hi - lo)).any(axis=1).mean()),
+                      "max_excess": {STATE_NAMES[i]: float(e) for i, e in zip(A_INPUTS, excess.max(axis=0))}}
+    return out
+
+
+def _pdp_misses(rows, coverage: dict, quick: bool) -> str:
+    """The paper figures not reached, with the measured value and what was measured about why."""
+    missed = [r for r in rows if r[8] == "NOT reached"]
+    if not missed:
+        return ""
+    lines = [f"- {r[0]} {r[1]}: test MAE {fmt(r[5] if r[1] == 'a' else r[7])} against the paper's {fmt(r[3])}."
+             for r in missed]
+    if quick:
+        why = "--quick trains for at most 100 epochs: these figures are not comparable with the paper's."
+    else:
+        cov = "; ".join(f"{split}: {100 * c['fraction_outside']:.0f} % of the samples, largest excess "
+                        + ", ".join(f"{k} {v:.2g}" for k, v in c["max_excess"].items() if v > 1e-3)
+                        for split, c in coverage.items())
+        why = ("Measured about the a-nets: their inputs leave the range of the training maneuvers by more than "
+               f"1 % of it ({cov}; rad and rad/s). Early stopping watches the validation maneuver, so it picks "
+               "the epoch on extrapolation error, not on fit.")
+    return "\n**Not reached:**\n\n" + "\n".join(lines) + "\n\n" + why + "\n"
 
 
 def _flights(ctrl, challenges, seeds, duration, ctx, log_every=20):
@@ -156,9 +203,11 @@ def stage_neural_smc(ctx: Context) -> Section:
         div = [r.seed for r in ch if r.diverged]
         key = name.split()[0].lower()
         paper = PAPER_SMC.get(key, (None, None, None))
+        verdict = ("-" if paper[0] is None else
+                   f"{reached(base[0].tt_mae, paper[0])} / {reached(ch[0].tt_mae, paper[1])}")
         rows.append([name, paper[0], base[0].tt_mae, paper[1], ch[0].tt_mae,
                      float(np.median(tt)) if len(ch) > 1 else None, float(tt.max()) if len(ch) > 1 else None,
-                     f"{len(div)}/{len(ch)}", paper[2], wall, 1e6 * wall / base[0].steps])
+                     f"{len(div)}/{len(ch)}", verdict, paper[2], wall, 1e6 * wall / base[0].steps])
         data[name] = {"baseline": base[0].summary(), "challenged": [r.summary() for r in ch],
                       "baseline_wall_s": wall, "challenged_wall_s": wall_ch, "diverged_seeds": div}
         base_logs.append(base[0].log)
@@ -174,7 +223,8 @@ def stage_neural_smc(ctx: Context) -> Section:
           "logging, one flight, `tiltctl simulate` equivalent) and the cost per control step; the paper's "
           "run time is for its own (unstated) simulation set-up, so only the MLP/LSTM ratio is comparable.\n\n"
           + table(["controller", "paper baseline TT-MAE", "ours baseline", "paper challenged", "ours challenged seed 1",
-                   f"ours challenged median ({len(seeds)} seeds)", "ours worst", "diverged", "paper run time s",
+                   f"ours challenged median ({len(seeds)} seeds)", "ours worst", "diverged",
+                   "paper TT-MAE (baseline / challenged s1)", "paper run time s",
                    "our run time s", "us per step"], rows)
           + f"\n\n![baseline]({f1.name})\n\n![challenged]({f2.name})\n")
     return Section("Neural SMC (paper Table 'Comparison of performance and computation cost')", md, data)
@@ -278,6 +328,7 @@ class _HilArgs:
     def __init__(self, **kw):
         self.gen, self.exact, self.model, self.port, self.baud, self.tlog, self.json = None, False, None, None, 921600, None, True
         self.seed, self.duration, self.plot, self.budget = 1, 20.0, None, None
+        self.mil_model, self.keep_result = None, False
         self.__dict__.update(kw)
 
 
@@ -291,10 +342,15 @@ def stage_codegen_hil(ctx: Context) -> Section:
     dur = 2.0 if ctx.quick else 20.0
     traj = trajectory.maneuver(5)
     rows, data = [], {"manifest": {k: man.get(k) for k in ("flash_const_bytes", "ram_bytes", "nets")}}
+    m4f_nominal = None
     for label, ch in (("nominal", Challenges()), ("challenged", Challenges.parse(None, all_on=True))):
         for target in ("sil", "host", "m4f"):
-            args = _HilArgs(gen=str(gen), target=target, duration=dur, tlog=str(ctx.out / "hil" / f"{target}_{label}.tlog"))
+            args = _HilArgs(gen=str(gen), mil_model=model, target=target, duration=dur, keep_result=True,
+                            tlog=str(ctx.out / "hil" / f"{target}_{label}.tlog"))
             r = hil_run.run(args, traj, ch)
+            lockstep = r.pop("_lockstep")
+            if (target, label) == ("m4f", "nominal"):
+                m4f_nominal = (lockstep, r["bit_exact"])
             if target == "sil":
                 mil = r.get("mil_tt_mae")
                 rows.append([label, "SIL (in-process)", "reference", r["tt_mae"], mil,
@@ -306,8 +362,10 @@ def stage_codegen_hil(ctx: Context) -> Section:
                              f"{'yes' if r['bit_exact'] else 'NO'} ({r['mismatches']} mismatches)", r["tt_mae"], None, "-",
                              None, r["steps_per_s"], r.get("step_instructions_max")])
             data[f"{target}_{label}"] = {k: v for k, v in r.items() if k not in ("link_status",)}
-    bargs = _HilArgs(gen=str(gen), duration=dur, plot=ctx.out / "m4f_step_instructions.png")
-    b = hil_run.run_budget(bargs, traj, Challenges())
+    # The budget's per-step instructions are those of the nominal M4F flight above (-icount: exact).
+    from hil.budget import DEFAULT_BUDGET
+    b = hil_run.budget_of_run(gen, str(model), m4f_nominal[0], m4f_nominal[1], DEFAULT_BUDGET,
+                              ctx.out / "m4f_step_instructions.png", traj.name)
     data["budget"] = b
     md = (f"`tiltctl export` of the LSTM PDP (nets through ONNX, law through CasADi, float32, fixed size), then "
           f"the test trajectory for {dur:g} s at each level. SIL is compared with the Python design (MIL: TT-MAE "
@@ -315,7 +373,8 @@ def stage_codegen_hil(ctx: Context) -> Section:
           "are compared with SIL bit for bit, every command of every step.\n\n"
           + table(["plant", "level", "bit-exact vs SIL", "TT-MAE", "MIL TT-MAE", "SIL vs MIL", "max rel. w diff",
                    "lockstep steps/s", "M4F instructions/step (max)"], rows)
-          + "\n\nBudget (`tiltctl budget --target m4f`, hil/budget_m4f.json):\n\n"
+          + "\n\nBudget (`tiltctl budget --target m4f`, hil/budget_m4f.json; per-step instructions of the nominal "
+            "PIL-M4F flight above):\n\n"
           + table(["check", "value", "limit", "ok"], [[c["name"], c["value"], c["limit"], "yes" if c["ok"] else "NO"]
                                                      for c in b["checks"]])
           + f"\n\nMedian {b['step_instructions_median']:.0f} instructions per step "

@@ -26,7 +26,7 @@ import casadi as ca
 import numpy as np
 
 from . import model
-from .jit import compiled
+from .jit import BatchedCall, compiled
 from .params import NOMINAL, VehicleParams
 
 STATUS_OK, STATUS_SATURATED, STATUS_REJECTED, STATUS_SINGULAR = 0, 1, -1, -2
@@ -182,12 +182,10 @@ class SMC:
         else:
             law, self._fused = packed_law_function(None), False
         self._law = compiled(law)
-        self._maps = {}
+        self._calls = {}
         self.safe_u = np.r_[[params.w_hover] * 4, [0.0] * 4]
         self._g_level = model.affine(np.zeros(12), params)[1]   # stand-in G for rejected rows
         self._limits = np.array(model.STATE_LIMITS)
-        # Constant inputs converted to CasADi once: numpy -> DM conversion dominates a call.
-        self._consts = (ca.DM(self.gains.vector()), ca.DM(params.w_max))
 
     @property
     def name(self) -> str:
@@ -195,6 +193,13 @@ class SMC:
 
     def reset(self, batch: int = 1) -> None:
         self.source.reset(batch)
+
+    def _batched_law(self, b: int) -> BatchedCall:
+        call = BatchedCall(self._law, b)
+        call.args[2][...] = self.gains.vector()      # constant inputs are written once
+        call.args[3][...] = self.params.w_max
+        self._calls[b] = call
+        return call
 
     def command(self, x: np.ndarray, ref: np.ndarray):
         """x (B, 12), ref (B, 18) -> u (B, 8), status (B,), s (B, 6)."""
@@ -206,18 +211,17 @@ class SMC:
             xs, refs = x, ref
         else:
             xs, refs = np.where(valid[:, None], x, 0.0), np.where(valid[:, None], ref, 0.0)
-        fn = self._maps.get(b) or self._maps.setdefault(b, self._law.map(b))
+        call = self._calls.get(b) or self._batched_law(b)
         if self._fused:
-            out = fn(xs.T, refs.T, *self._consts)
+            out = call.call(xs, refs)[0]
         else:
             a, g = self.source.affine(xs)
             valid &= np.isfinite(a).all(axis=1) & np.isfinite(g).all(axis=(1, 2))
             if not valid.all():
                 a = np.where(valid[:, None], a, 0.0)
                 g = np.where(valid[:, None, None], g, self._g_level)
-            g_cols = g.transpose(1, 0, 2).reshape(6, 8 * b)
-            out = fn(xs.T, refs.T, *self._consts, a.T, g_cols)
-        out = np.asarray(out).T
+            # one flight's G goes in column-major: its 48 values are G.T row by row
+            out = call.call(xs, refs, None, None, a, g.transpose(0, 2, 1).reshape(b, 48))[0]
         if self._fused:
             valid &= np.isfinite(out[:, PACK["a"]]).all(axis=1) & np.isfinite(out[:, PACK["G"]]).all(axis=1)
         u = out[:, 0:8].copy()

@@ -192,9 +192,7 @@ def sweep_plant(challenges, seeds, wind_frac=None, servo_rate_dps=None):
 
     wind_frac[i] / servo_rate_dps[i] (None: the plant's own value) override the draw of flight i:
     the wind keeps its seeded direction and gets the magnitude wind_frac * m g; the servo rate goes
-    into flight i's column of the mapped step function's configuration."""
-    import casadi as ca
-
+    into flight i's row of the plant's step configuration."""
     from .plant import Plant
     plant = Plant(challenges, seeds)
     if wind_frac is not None:
@@ -208,11 +206,9 @@ def sweep_plant(challenges, seeds, wind_frac=None, servo_rate_dps=None):
             draws.append(d)
         plant.draws = draws
     if servo_rate_dps is not None and any(v is not None for v in servo_rate_dps):
-        cfg = np.tile(np.asarray(plant._cfg, dtype=float).reshape(5, 1), (1, plant.batch))
         for i, v in enumerate(servo_rate_dps):
             if v is not None:
-                cfg[3, i] = math.radians(v)
-        plant._cfg = ca.DM(cfg)
+                plant.cfg[i, 3] = math.radians(v)
     return plant
 
 
