@@ -7,7 +7,7 @@ import torch
 
 from tiltctl.direct_nets import (DIRECT_ARCHS, PAPER_PARAMS, DirectController, DirectLSTM,
                                  DirectTransformer, KerasMHA, make_direct)
-from tiltctl.nets import count_params, make_pdp
+from tiltctl.nets import IGNORED_INPUT_STD, count_params, make_pdp
 
 torch.set_num_threads(1)
 
@@ -80,7 +80,12 @@ def test_scaling_round_trip(arch, which):
     y = torch.randn(200, net.n_out, dtype=torch.float64) * 1e-5 + 2e-5
     net.set_scaling(x, y)
     zx, zy = net.normalize_x(x), net.normalize_y(y)
-    torch.testing.assert_close(zx.mean(0), torch.zeros(net.n_in, dtype=torch.float64), atol=1e-12, rtol=0)
+    used = [i for i in range(net.n_in) if i not in net.ignored_inputs]
+    torch.testing.assert_close(zx[:, used].mean(0), torch.zeros(len(used), dtype=torch.float64), atol=1e-12, rtol=0)
+    # an ignored input (psi for the a-nets) reaches the net only through a gain of 1e-6
+    assert net.ignored_inputs == ((2,) if which == "a" else ())
+    for i in net.ignored_inputs:
+        torch.testing.assert_close(zx[:, i], x[:, i] / IGNORED_INPUT_STD, rtol=1e-15, atol=0)
     torch.testing.assert_close(zy.std(0), torch.ones(net.n_out, dtype=torch.float64), atol=1e-12, rtol=0)
     torch.testing.assert_close(net.denormalize_y(zy), y, rtol=1e-14, atol=1e-20)
     with torch.no_grad():

@@ -18,6 +18,15 @@ h = sigmoid(o) * tanh(sigmoid(i) * tanh(g)).  ``PDPLSTM.step`` offers the statef
 Inputs (MODEL.md section 6; the paper's section V.A):
   a-net: [phi, theta, psi, phi_dot, theta_dot, psi_dot]  (x[3:6], x[9:12])
   G-net: [phi, theta, psi]                               (x[3:6]); output G row-major (6 x 8 -> 48)
+
+a does not depend on psi (gravity is inertial and the Euler-rate kinematics involve phi and theta
+only), but psi is the a-net input with the widest range (+-pi), and a net fed it learns a spurious
+dependence that does not generalise from one maneuver to another.  So the a-net keeps the paper's six
+inputs and parameter count, and its input scaling gives psi a gain of 1 / IGNORED_INPUT_STD: in
+effect zero, in a plain finite constant that exports like any other scaling.  Measured by
+`tiltctl reproduce` (seed 0), test MAE without -> with: LSTM a-net 0.026 -> 0.016, MLP 0.014 -> 0.012;
+over seeds 0-4 (a study with a 1000x psi scale) the LSTM a-net's validation MAE, the figure that
+chose this, went 0.107 -> 0.084.
 """
 from __future__ import annotations
 
@@ -29,14 +38,17 @@ G_INPUTS = (3, 4, 5)
 N_A_OUT, N_G_OUT = 6, 48
 ARCHS = ("mlp", "lstm")
 STD_FLOOR = 1e-12
+IGNORED_INPUT_STD = 1e6              # the input scale of an input the output is known not to depend on
+A_IGNORED_INPUTS = (2,)              # psi, in the a-net's inputs
 
 
 class _Scaled(nn.Module):
     """Physical <-> normalised scaling held as buffers."""
 
-    def __init__(self, n_in: int, n_out: int):
+    def __init__(self, n_in: int, n_out: int, ignored_inputs: tuple[int, ...] = ()):
         super().__init__()
         self.n_in, self.n_out = n_in, n_out
+        self.ignored_inputs = tuple(ignored_inputs)
         self.register_buffer("x_mean", torch.zeros(n_in, dtype=torch.float64))
         self.register_buffer("x_std", torch.ones(n_in, dtype=torch.float64))
         self.register_buffer("y_mean", torch.zeros(n_out, dtype=torch.float64))
@@ -44,12 +56,19 @@ class _Scaled(nn.Module):
 
     def set_scaling(self, x: torch.Tensor, y: torch.Tensor) -> None:
         """Standardise each input and output column from training data (std floored)."""
-        x = torch.as_tensor(x, dtype=torch.float64)
         y = torch.as_tensor(y, dtype=torch.float64)
-        self.x_mean.copy_(x.mean(0))
-        self.x_std.copy_(x.std(0).clamp_min(STD_FLOOR))
+        self.set_input_scaling(x)
         self.y_mean.copy_(y.mean(0))
         self.y_std.copy_(y.std(0).clamp_min(STD_FLOOR))
+
+    def set_input_scaling(self, x: torch.Tensor) -> None:
+        """Standardise each input column from training data; ignored inputs get a zero mean and a
+        scale of IGNORED_INPUT_STD."""
+        x = torch.as_tensor(x, dtype=torch.float64)
+        self.x_mean.copy_(x.mean(0))
+        self.x_std.copy_(x.std(0).clamp_min(STD_FLOOR))
+        for i in self.ignored_inputs:
+            self.x_mean[i], self.x_std[i] = 0.0, IGNORED_INPUT_STD
 
     def normalize_x(self, x):
         return (x - self.x_mean.to(x.dtype)) / self.x_std.to(x.dtype)
@@ -71,8 +90,8 @@ class _Scaled(nn.Module):
 class PDPMLP(_Scaled):
     """Dense layers with tanh between them and a linear output layer."""
 
-    def __init__(self, n_in: int, hidden: tuple[int, ...], n_out: int):
-        super().__init__(n_in, n_out)
+    def __init__(self, n_in: int, hidden: tuple[int, ...], n_out: int, ignored_inputs: tuple[int, ...] = ()):
+        super().__init__(n_in, n_out, ignored_inputs)
         sizes = (n_in, *hidden, n_out)
         self.hidden = tuple(hidden)
         self.layers = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:]))
@@ -112,8 +131,8 @@ class KerasLSTM(nn.Module):
 class PDPLSTM(_Scaled):
     """LSTM(hidden) on a length-1 sequence, then a Dense output layer."""
 
-    def __init__(self, n_in: int, hidden: int, n_out: int):
-        super().__init__(n_in, n_out)
+    def __init__(self, n_in: int, hidden: int, n_out: int, ignored_inputs: tuple[int, ...] = ()):
+        super().__init__(n_in, n_out, ignored_inputs)
         self.lstm = KerasLSTM(n_in, hidden)
         self.head = nn.Linear(hidden, n_out)
 
@@ -135,9 +154,9 @@ def make_pdp(arch: str, which: str) -> _Scaled:
     if which not in ("a", "G"):
         raise ValueError(f"which: expected 'a' or 'G', found {which!r}")
     if arch == "mlp":
-        return PDPMLP(6, (32, 16, 8), N_A_OUT) if which == "a" else PDPMLP(3, (128, 64), N_G_OUT)
+        return PDPMLP(6, (32, 16, 8), N_A_OUT, A_IGNORED_INPUTS) if which == "a" else PDPMLP(3, (128, 64), N_G_OUT)
     if arch == "lstm":
-        return PDPLSTM(6, 16, N_A_OUT) if which == "a" else PDPLSTM(3, 64, N_G_OUT)
+        return PDPLSTM(6, 16, N_A_OUT, A_IGNORED_INPUTS) if which == "a" else PDPLSTM(3, 64, N_G_OUT)
     raise ValueError(f"arch: expected one of {ARCHS}, found {arch!r}")
 
 

@@ -176,7 +176,8 @@ def _pdp_misses(rows, coverage: dict, quick: bool) -> str:
                         for split, c in coverage.items())
         why = ("Measured about the a-nets: their inputs leave the range of the training maneuvers by more than "
                f"1 % of it ({cov}; rad and rad/s). Early stopping watches the validation maneuver, so it picks "
-               "the epoch on extrapolation error, not on fit.")
+               "the epoch on extrapolation error, not on fit. (psi, which a does not depend on, already enters "
+               "the a-nets with a zero gain, tiltctl/nets.py: without that the LSTM a-net's test MAE was 0.026.)")
     return "\n**Not reached:**\n\n" + "\n".join(lines) + "\n\n" + why + "\n"
 
 

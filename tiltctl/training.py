@@ -45,18 +45,19 @@ nets are the stateless ones (length-1 sequences, zero state).
 
 Paper: "half the data points for training": ``half_data=True`` keeps every other training sample.
 
-Defaults and what they give (1 thread; the 2-core machine was shared with other jobs, load ~6, so the
-times are upper bounds).  Batch 256, lr 5e-3 (MLP) / 1e-2 (LSTM), halved on a 30-epoch plateau down
-to 1e-5, up to 2000 epochs, patience 200.  On the project data set (build/data: 6000 training samples
--> 3000 after halving, maneuver 4 validation, maneuver 5 test), normalised test MAE (per-column
-error / label std; predicting the mean gives 1.03 for a and 0.94 for G):
-    MLP   a 0.28  (19 s, stopped at 262 epochs)   G 0.039  (147 s, 2000 epochs)
-    LSTM  a 0.51  (21 s, stopped at 258 epochs)   G 0.031  (184 s, 2000 epochs)
-and train MAE a 0.045 / 0.083, G 0.0078 / 0.016.  Validation is a different maneuver whose rates
-lie outside the training range (psi_dot up to 2.07 rad/s vs 1.35 in training), so the a-net's
-validation error (norm. ~1.8) is extrapolation and the validation-based early stopping stops the
-a-net early; with i.i.d. states (every split from one distribution) the same defaults reach
-a 0.020 / G 0.0074 (MLP) and a 0.043 / G 0.0066 (LSTM) on the test split.
+Defaults and what they give.  Batch 256, lr 5e-3 (MLP) / 1e-2 (LSTM), halved on a 30-epoch plateau
+down to 1e-5, up to 2000 epochs, patience 200; psi enters the a-nets with a zero gain (tiltctl/nets.py).
+On the project data set (6000 training samples -> 3000 after halving, maneuver 4 validation,
+maneuver 5 test; `tiltctl reproduce` on an idle 2-core machine, 2 threads), normalised test MAE
+(per-column error / label std; predicting the mean gives 1.03 for a and 0.94 for G):
+    MLP   a 0.25  (5.6 s, stopped at 485 epochs)   G 0.039  (26 s, 2000 epochs)
+    LSTM  a 0.34  (3.1 s, stopped at 295 epochs)   G 0.031  (42 s, 2000 epochs)
+and train MAE a 0.022 / 0.048, G 0.0078 / 0.016.  Validation is a different maneuver whose rates
+lie outside the training range (psi_dot up to 2.07 rad/s vs 1.35 in training; the test maneuver
+exceeds the training theta_dot by 0.05 rad/s), so the a-net's validation error is extrapolation and
+the validation-based early stopping stops the a-net early.  Stopping on the unused half of the
+training samples instead lets the LSTM a-net reach a test MAE of 0.011 (physical; 0.016 with the
+defaults), but the paper's protocol is validation on maneuver 4, so that is not the default.
 """
 from __future__ import annotations
 
@@ -72,6 +73,7 @@ import torch
 from torch import nn
 
 from . import modeldir
+from .model import STATE_NAMES
 from .nets import A_INPUTS, G_INPUTS, ARCHS, count_params, make_pdp
 
 SPLITS = ("train", "validation", "test")
@@ -261,10 +263,11 @@ def _structured_scaling(v, xdd):
     return a0, spread, g0.reshape(-1), g_std.reshape(-1)
 
 
+INPUT_NAMES = {"a": [STATE_NAMES[i] for i in A_INPUTS], "G": [STATE_NAMES[i] for i in G_INPUTS]}
+
+
 def _set_buffers(net, x, y_mean, y_std):
-    x = torch.as_tensor(x, dtype=torch.float64)
-    net.x_mean.copy_(x.mean(0))
-    net.x_std.copy_(x.std(0).clamp_min(1e-12))
+    net.set_input_scaling(x)
     net.y_mean.copy_(torch.as_tensor(y_mean, dtype=torch.float64))
     net.y_std.copy_(torch.as_tensor(y_std, dtype=torch.float64).clamp_min(1e-300))
 
@@ -451,7 +454,8 @@ def train_pdp(arch: str, dataset, out_dir=None, *, seed: int = 0, targets: str =
         "final_lr": {w: f["final_lr"] for w, f in fits.items()},
         "history": {w: {"train": f["history_train"], "validation": f["history_val"],
                         "initial_validation": f["initial_val_loss"]} for w, f in fits.items()},
-        "config": dict(cfg, threads=nthreads),
+        "config": dict(cfg, threads=nthreads,
+                       ignored_inputs={w: [INPUT_NAMES[w][i] for i in n.ignored_inputs] for w, n in nets.items()}),
     }
     if out_dir is not None:
         config = dict(result["config"], seed=seed, targets=targets, half_data=half_data, stateful=stateful,
