@@ -261,34 +261,33 @@ class QemuTransport(Transport):
         finally:
             self._sock.setblocking(False)
 
-    def read(self, timeout: float) -> bytes:
-        start = time.monotonic()
-        spin_until = start + min(timeout, self.spin_s)
-        while True:
-            try:
-                data = self._sock.recv(65536)
-                if not data:  # QEMU closed the connection (it exited)
-                    time.sleep(min(timeout, 0.01))
-                return data
-            except (BlockingIOError, InterruptedError):
-                pass
-            except OSError:
-                return b""
-            if time.monotonic() >= spin_until:
-                break
-        timeout -= time.monotonic() - start
-        r, _, _ = select.select([self._sock], [], [], max(0.0, timeout))
-        if not r:
-            return b""
+    def _recv(self, timeout: float) -> bytes | None:
+        """What the socket holds now: bytes, b"" once QEMU has gone (after a short pause, so callers
+        polling a dead link do not spin), or None when nothing has arrived yet."""
         try:
             data = self._sock.recv(65536)
         except (BlockingIOError, InterruptedError):
-            return b""
+            return None
         except OSError:
             return b""
         if not data:  # QEMU closed the connection (it exited)
             time.sleep(min(timeout, 0.01))
         return data
+
+    def read(self, timeout: float) -> bytes:
+        start = time.monotonic()
+        spin_until = start + min(timeout, self.spin_s)
+        while True:                                  # spin (at least one try), then block
+            data = self._recv(timeout)
+            if data is not None:
+                return data
+            if time.monotonic() >= spin_until:
+                break
+        r, _, _ = select.select([self._sock], [], [], max(0.0, timeout - (time.monotonic() - start)))
+        if not r:
+            return b""
+        data = self._recv(timeout)
+        return b"" if data is None else data
 
     def close(self) -> None:
         if self._closed:

@@ -149,7 +149,7 @@ def input_coverage(ds) -> dict:
     the fraction of samples with an input outside it by more than 1 % of that range, and the largest
     excess per input."""
     from .nets import A_INPUTS
-    from .model import STATE_NAMES
+    from .training import INPUT_NAMES
     train = ds.splits["train"]["x"][:, A_INPUTS]
     lo, hi = train.min(axis=0), train.max(axis=0)
     out = {}
@@ -157,7 +157,7 @@ def input_coverage(ds) -> dict:
         x = ds.splits[split]["x"][:, A_INPUTS]
         excess = np.maximum(lo - x, 0.0) + np.maximum(x - hi, 0.0)
         out[split] = {"fraction_outside": float((excess > 0.01 * (hi - lo)).any(axis=1).mean()),
-                      "max_excess": {STATE_NAMES[i]: float(e) for i, e in zip(A_INPUTS, excess.max(axis=0))}}
+                      "max_excess": dict(zip(INPUT_NAMES["a"], excess.max(axis=0).tolist()))}
     return out
 
 
