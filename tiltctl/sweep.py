@@ -549,29 +549,29 @@ def plot(rows: list[dict], path: Path, title: str) -> Path:
     from matplotlib.ticker import NullFormatter
     e = np.array([r["tt_mae"] for r in rows], dtype=float)
     div = np.array([bool(r["diverged"]) for r in rows])
+
+    def tt_mae_axis(ax, ylabel):
+        """TT-MAE along x (log when every run has a positive one), labels and legend."""
+        if e.min() > 0:
+            ax.set_xscale("log")
+            ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.set_xlabel("TT-MAE")
+        ax.set_ylabel(ylabel)
+        ax.legend()
+
     extra = [k for k in ("wind_frac", "servo_rate_dps")
              if len({r[k] for r in rows if r[k] is not None}) > 1]
     fig, axs = plt.subplots(1, 2 + len(extra), figsize=(5 * (2 + len(extra)), 4))
     ax = axs[0]
     bins = np.geomspace(max(e.min(), 1e-6), max(e.max(), 1e-6) * 1.0001, 30) if e.min() > 0 else 30
     ax.hist([e[~div], e[div]], bins=bins, stacked=True, label=["converged", "diverged"], color=["C0", "C3"])
-    if e.min() > 0:
-        ax.set_xscale("log")
-        ax.xaxis.set_minor_formatter(NullFormatter())
-    ax.set_xlabel("TT-MAE")
-    ax.set_ylabel("runs")
-    ax.legend()
+    tt_mae_axis(ax, "runs")
     ax = axs[1]
     xs = np.sort(e)
     ax.step(xs, np.arange(1, xs.size + 1) / xs.size, where="post")
     for q, ls in ((50, "--"), (95, ":")):
         ax.axvline(np.percentile(e, q), color="k", ls=ls, lw=0.8, label=f"p{q}")
-    if e.min() > 0:
-        ax.set_xscale("log")
-        ax.xaxis.set_minor_formatter(NullFormatter())
-    ax.set_xlabel("TT-MAE")
-    ax.set_ylabel("fraction of runs")
-    ax.legend()
+    tt_mae_axis(ax, "fraction of runs")
     for ax, k in zip(axs[2:], extra):
         v = np.array([np.nan if r[k] is None else r[k] for r in rows], dtype=float)
         ax.scatter(v[~div], e[~div], s=8, label="converged")

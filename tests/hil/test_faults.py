@@ -101,15 +101,20 @@ def test_fault_sequence_is_seeded_and_counted():
         FaultyTransport(Sink(), 0.1, kinds=("melt",))
 
 
-def test_host_one_percent_faults_bit_exact(exact):
-    """2000 steps on the host firmware, 1 % of the lockstep frames damaged in each direction."""
+@pytest.mark.parametrize("target, steps, seed, min_faults", [("host", 2000, 1, 5), ("m4f", 1000, 3, 3)])
+def test_one_percent_faults_bit_exact(exact, target, steps, seed, min_faults):
+    """The host firmware (2000 steps) and the Cortex-M4F under QEMU -icount (1000 steps), 1 % of the
+    lockstep frames damaged in each direction."""
+    if target == "m4f":
+        require_tool("arm-none-eabi-gcc")
+        require_tool("qemu-system-arm")
     traj, make_plant = _scenario()
-    out = run_target("host", exact, traj_dict(traj), DT, 2000, make_plant, np.zeros(6), np.zeros(6),
-                     fault_rate=0.01, fault_seed=1)
-    acc, inj = _check(out, 5)
-    record_figure("faults_host_1pct", {"injected": inj, "observed": acc["observed"],
-                                       "spurious": acc["spurious_timeouts"],
-                                       "steps_per_s": out["steps_per_s"]})
+    out = run_target(target, exact, traj_dict(traj), DT, steps, make_plant, np.zeros(6), np.zeros(6),
+                     fault_rate=0.01, fault_seed=seed)
+    acc, inj = _check(out, min_faults)
+    record_figure(f"faults_{target}_1pct", {"injected": inj, "observed": acc["observed"],
+                                            "spurious": acc["spurious_timeouts"],
+                                            "steps_per_s": out["steps_per_s"]})
 
 
 def test_host_every_fault_kind_reconciles(exact):
@@ -124,19 +129,6 @@ def test_host_every_fault_kind_reconciles(exact):
     assert obs["target_bad_crc"] == inj["h2t"]["bitflip"] + inj["h2t"]["truncate"]
     assert obs["host_bad_frames"] == inj["t2h"]["bitflip"] + inj["t2h"]["truncate"] + inj["t2h"]["garbage"]
     assert obs["target_unknown_id"] == 0 and obs["target_failsafe_count"] == 0
-
-
-def test_qemu_one_percent_faults_bit_exact(exact):
-    """1000 steps on the Cortex-M4F (QEMU, -icount), 1 % damaged frames each way."""
-    require_tool("arm-none-eabi-gcc")
-    require_tool("qemu-system-arm")
-    traj, make_plant = _scenario()
-    out = run_target("m4f", exact, traj_dict(traj), DT, 1000, make_plant, np.zeros(6), np.zeros(6),
-                     fault_rate=0.01, fault_seed=3)
-    acc, inj = _check(out, 3)
-    record_figure("faults_m4f_1pct", {"injected": inj, "observed": acc["observed"],
-                                      "spurious": acc["spurious_timeouts"],
-                                      "steps_per_s": out["steps_per_s"]})
 
 
 # -- failsafe with the link cut, on the real controller ---------------------------------------------
