@@ -13,31 +13,13 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from damage import damage, damaged
+
 from tiltctl.app import cli
 
 TRAJECTORY = {"name": "circle", "units": "SI, angles in degrees",
               "axes": {"X": {"amplitude": 2, "frequency": 0.5}, "Y": {"amplitude": 2, "frequency": 0.5, "phase": 90},
                        "Z": {"offset": 1.5}, "psi": {"amplitude": 45, "frequency": 0.2}}}
-
-# One damage: (kind, position as a fraction of the file, bytes)
-damage = st.lists(st.tuples(st.sampled_from(["flip", "cut", "insert", "zero"]), st.floats(0, 1),
-                            st.binary(min_size=1, max_size=8)), min_size=1, max_size=4)
-
-
-def damaged(data: bytes, damages) -> bytes:
-    b = bytearray(data)
-    for kind, where, payload in damages:
-        i = min(int(where * len(b)), max(len(b) - 1, 0))
-        if kind == "flip" and b:
-            b[i] ^= payload[0] or 0x01
-        elif kind == "cut":
-            del b[i:]
-        elif kind == "insert":
-            b[i:i] = payload
-        elif kind == "zero" and b:
-            b[i:i + len(payload)] = bytes(min(len(payload), len(b) - i))
-    return bytes(b)
-
 
 def run_cli(argv, capsys) -> tuple[int, str]:
     code = cli.main(argv)          # an uncaught exception here is the failure this file looks for

@@ -11,6 +11,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from damage import damage, damaged
+
 from tiltctl.app import cli
 from tiltctl.learning.logs import common as logs_common
 from tiltctl.learning.logs import dataflash, flights, formats, mapping, resample, ulog
@@ -342,25 +344,6 @@ def test_not_a_log_missing_files_and_too_few_logs(flown, tmp_path, capsys):
 
 
 # ---- damaged bytes: a LogError or a flight, never another exception --------------------------------
-
-# One damage: (kind, position as a fraction of the file, bytes), as tests/test_damaged_files.py's
-damage = st.lists(st.tuples(st.sampled_from(["flip", "cut", "insert", "zero"]), st.floats(0, 1),
-                            st.binary(min_size=1, max_size=8)), min_size=1, max_size=4)
-
-
-def damaged(data: bytes, damages) -> bytes:
-    b = bytearray(data)
-    for kind, where, payload in damages:
-        i = min(int(where * len(b)), max(len(b) - 1, 0))
-        if kind == "flip" and b:
-            b[i] ^= payload[0] or 0x01
-        elif kind == "cut":
-            del b[i:]
-        elif kind == "insert":
-            b[i:i] = payload
-        elif kind == "zero" and b:
-            b[i:i + len(payload)] = bytes(min(len(payload), len(b) - i))
-    return bytes(b)
 
 _LOGS = {}
 
