@@ -8,6 +8,9 @@
 #              while the core waits; boards/mps2-an386/board_mps2.c)
 #   m4f-rt     the same with the wall-clock board clock (for -icount sleep=on: failsafe tests, the
 #              real-time HIL mode)
+#   m4f-semihost  the m4f build with the emulator-only link: two host FIFOs through semihosting
+#              SYS_READ/SYS_WRITE, a frame per trap instead of QEMU's UART model's byte per main-loop
+#              pass (the lockstep speed; hil/transports.py QemuSemihostTransport). Same step code.
 #   m7         Cortex-M7 (FPv5, -mfpu=fpv5-d16) on QEMU mps2-an500: the an386's memory map and UARTs
 #              (QEMU hw/arm/mps2.c), so the same board code, built for the M7
 #   f405       STM32F405 (boards/stm32f405/): the image a user flashes (CCM at 0x10000000)
@@ -72,7 +75,7 @@ F405_DIR   := $(HERE)/boards/stm32f405
 ARM_COMMON := -O2 $(M4F_EXTRA) -ffunction-sections -fdata-sections $(DETERMIN) $(WARN) -fstack-usage \
               -fcallgraph-info=su -I$(HERE)/boards -MMD -MP
 
-BOARDS := m4f m4f-rt m7 f405 f405-qemu
+BOARDS := m4f m4f-rt m4f-semihost m7 f405 f405-qemu
 # Per board: CPU flags, board folder, linker script, start-up sources (the firmware's and every
 # bare-metal program's), the board's hooks file, extra flags.
 m4f_CPU   := $(CPU_M4F)
@@ -87,6 +90,12 @@ m4f-rt_LD    := $(m4f_LD)
 m4f-rt_BASE  := $(m4f_BASE)
 m4f-rt_HOOKS := $(m4f_HOOKS)
 m4f-rt_DEFS  := -DTILT_MPS2_REALTIME=1
+m4f-semihost_CPU   := $(CPU_M4F)
+m4f-semihost_DIR   := $(MPS2_DIR)
+m4f-semihost_LD    := $(m4f_LD)
+m4f-semihost_BASE  := $(m4f_BASE)
+m4f-semihost_HOOKS := $(m4f_HOOKS)
+m4f-semihost_DEFS  := -DTILT_MPS2_LINK_SEMIHOST=1
 m7_CPU   := $(CPU_M7)
 m7_DIR   := $(MPS2_DIR)
 m7_LD    := $(m4f_LD)
