@@ -3,7 +3,7 @@
     build_firmware("host", gen_dir)  -> build/fw/<key>/host/tiltfw-host
     build_firmware("m4f", gen_dir)   -> build/fw/<key>/m4f/tiltfw.elf (and .bin, .hex beside it)
 
-Bare-metal builds (firmware_c/Makefile's BOARDS): m4f, m4f-rt (QEMU mps2-an386), m7 (mps2-an500),
+Bare-metal builds (firmware_c/Makefile's BOARDS): m4f, m4f-rt, m4f-semihost (QEMU mps2-an386), m7 (mps2-an500),
 f405 (the STM32F405 flash image), f405-qemu (the same for QEMU's netduinoplus2); hil/boards.py maps
 the tiltctl target names onto them.
 
@@ -23,7 +23,7 @@ from pathlib import Path
 from hil.errors import TargetError
 from tiltctl.common.paths import FIRMWARE, build_path
 
-ARM_BUILDS = ("m4f", "m4f-rt", "m7", "f405", "f405-qemu")
+ARM_BUILDS = ("m4f", "m4f-rt", "m4f-semihost", "m7", "f405", "f405-qemu")
 ARM_TOOLS = ["make", "arm-none-eabi-gcc", "arm-none-eabi-objcopy"]
 TOOLS = {"host": ["make", "gcc"], **{b: ARM_TOOLS for b in ARM_BUILDS}}
 OUTPUT = {"host": Path("host") / "tiltfw-host", **{b: Path(b) / "tiltfw.elf" for b in ARM_BUILDS}}
