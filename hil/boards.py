@@ -15,6 +15,13 @@ QEMU, the image a user flashes, the QEMU machine and CPU, and the budget file.
 
 ``rt_build`` is the wall-clock variant of a board's firmware for the real-time mode under
 ``-icount ...,sleep=on`` (None: the board has none; see hil/realtime.py).
+
+``semihost_build`` is the board's lockstep firmware with the emulator-only byte path (two host
+FIFOs through semihosting, a frame per trap; hil/transports.py QemuSemihostTransport) instead of its
+UART (None: the board has none). The lockstep runs on it by default (``LINKS``: ``--link uart``
+takes the UART): QEMU's UART models move one received byte per main-loop pass, about 1.3 ms of a
+1.7 ms step. The step's code and counted instructions are the same on both paths
+(tests/hil/test_qemu.py).
 """
 from __future__ import annotations
 
@@ -33,12 +40,20 @@ class Board:
     cpu: str             # qemu-system-arm -cpu
     budget: Path
     rt_build: str | None = None
+    semihost_build: str | None = None
     description: str = ""
+
+    def links(self) -> tuple[str, ...]:
+        """The byte paths this board's lockstep can run on, the default first."""
+        return ("semihost", "uart") if self.semihost_build else ("uart",)
+
+
+LINKS = ("semihost", "uart")
 
 
 BOARDS = {
     "m4f": Board("m4f", "m4f", "m4f", "mps2-an386", "cortex-m4", BUDGETS / "m4f.json", rt_build="m4f-rt",
-                 description="Cortex-M4F, QEMU mps2-an386"),
+                 semihost_build="m4f-semihost", description="Cortex-M4F, QEMU mps2-an386"),
     "m7": Board("m7", "m7", "m7", "mps2-an500", "cortex-m7", BUDGETS / "m7.json",
                 description="Cortex-M7 (FPv5), QEMU mps2-an500"),
     "f405": Board("f405", "f405-qemu", "f405", "netduinoplus2", "cortex-m4", BUDGETS / "f405.json",

@@ -21,6 +21,11 @@ they wait: the failsafe cannot fire, the answers are the same). The result adds 
 deadline misses, replies lost, latency percentiles and histogram, and, with a port, the link's byte
 budget per period.
 
+link ("semihost" or "uart"; QEMU boards only, default: the board's first, hil/boards.py) is the
+byte path of a QEMU board's lockstep: the m4f runs its semihosting-link build (m4f-semihost: a frame
+per trap through two host FIFOs, the same step code) unless link="uart"; the real-time mode always
+runs on the UART. The result's ``link`` names it (None off QEMU).
+
 fault_rate > 0 (lockstep only, not for "sil") wraps the link in hil.faults.FaultyTransport(rate,
 fault_seed): the lockstep frames are damaged in both directions, the host recovers, and the result
 adds `faults_injected` (counts by direction and kind), `recoveries` (resends, discards, bad frames,
@@ -42,18 +47,39 @@ from hil.compare import compare_runs
 from hil.errors import TargetError, tail
 from hil.lockstep import Link, LockstepResult, StepOut, run_lockstep
 from hil.sil import SilController, run_sil
-from hil.transports import PtyTransport, QemuTransport, SerialTransport
+from hil.transports import PtyTransport, QemuSemihostTransport, QemuTransport, SerialTransport
 
 QEMU_ICOUNT = "shift=7,align=off,sleep=off"
 QEMU_RT_ICOUNT = "shift=7,align=off,sleep=on"
 TARGETS = ("sil", "host", *BOARDS, "serial")
 
 
-def _transport(target: str, fw_gen: Path, port: str | None, baud: int, realtime: bool):
+def board_link(target: str, link: str | None, realtime: bool) -> str | None:
+    """The byte path a QEMU board runs on (None for the other targets): ``link``, or the board's
+    default; the real-time mode always takes the UART (the semihosting link has no read timeout)."""
+    if target not in BOARDS:
+        if link is not None:
+            raise ValueError(f"link={link!r}: only a QEMU board ({', '.join(BOARDS)}) has a choice of link")
+        return None
+    links = BOARDS[target].links()
+    if link is None:
+        return "uart" if realtime else links[0]
+    if link not in links:
+        raise ValueError(f"link={link!r}: target {target} has {', '.join(links)}")
+    if realtime and link != "uart":
+        raise ValueError("the real-time mode runs on the UART: the semihosting link has no read timeout")
+    return link
+
+
+def _transport(target: str, fw_gen: Path, port: str | None, baud: int, realtime: bool, link: str | None = None):
     if target == "host":
+        board_link(target, link, realtime)
         return PtyTransport([str(build_firmware("host", fw_gen))])
     if target in BOARDS:
         b = BOARDS[target]
+        if board_link(target, link, realtime) == "semihost":
+            return QemuSemihostTransport(build_firmware(b.semihost_build, fw_gen), icount=QEMU_ICOUNT,
+                                         machine=b.machine, cpu=b.cpu)
         rt = realtime and b.rt_build is not None
         elf = build_firmware(b.rt_build if rt else b.qemu_build, fw_gen)
         return QemuTransport(elf, icount=QEMU_RT_ICOUNT if rt else QEMU_ICOUNT, machine=b.machine, cpu=b.cpu)
@@ -69,12 +95,13 @@ def run_target(target: str, gen_dir: Path, traj: dict, dt: float, n_steps: int, 
                timeout_ms: int = 0, reference: LockstepResult | None = None,
                fault_rate: float = 0.0, fault_seed: int = 0, fault_kinds=None,
                step_timeout: float | None = None, firmware_gen_dir: Path | None = None,
-               realtime: bool = False, realtime_transport=None) -> dict:
+               realtime: bool = False, realtime_transport=None, link: str | None = None) -> dict:
     """One run at ``target``; see the module docstring. ``firmware_gen_dir`` (tests only) builds the
     firmware from another controller than the SIL reference, to prove a mismatch is caught;
     ``realtime_transport(transport)`` (tests only) wraps the real-time link, e.g. to delay replies.
     Raises hil.errors.TargetError (with the target's last output) when the target fails."""
     ctl = SilController(gen_dir)
+    link_used = board_link(target, link, realtime)     # a bad choice fails before anything runs
     if realtime and (target == "sil" or fault_rate > 0):
         raise ValueError("the real-time mode needs a link (not sil) and injects no faults")
     sil = None if realtime else (reference or run_sil(ctl, traj, dt, n_steps, make_plant(), x0, x_dot0))
@@ -82,7 +109,7 @@ def run_target(target: str, gen_dir: Path, traj: dict, dt: float, n_steps: int, 
     if target == "sil":
         res = sil
     else:
-        transport = _transport(target, fw_gen, port, baud, realtime)
+        transport = _transport(target, fw_gen, port, baud, realtime, link)
         kw = {}
         if fault_rate > 0:
             if step_timeout is None:
@@ -139,6 +166,7 @@ def run_target(target: str, gen_dir: Path, traj: dict, dt: float, n_steps: int, 
             "cost_unit": res.cost_unit, "retries": res.retries, "stale": res.stale,
             "recoveries": res.recoveries, "link_status": res.link_status,
             "board_messages": res.extra.get("board_messages", []), **faults, **rt,
+            "link": link_used,
             "result": res, "reference": sil}
 
 

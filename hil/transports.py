@@ -1,4 +1,5 @@
-"""Byte transports to a target: the host firmware on a pty, QEMU's UART over TCP, a real serial port.
+"""Byte transports to a target: the host firmware on a pty, QEMU's UART over TCP, QEMU's
+emulator-only semihosting link over two FIFOs, a real serial port.
 
 Every transport has the same small interface (``write(bytes)``, ``read(timeout) -> bytes``,
 ``close()``) and is a context manager. Processes are started in their own session (process group)
@@ -336,6 +337,119 @@ class QemuTransport(Transport):
                     pass
         kill_group(self.proc)
         self._log.close()
+
+
+class QemuSemihostTransport(Transport):
+    """QEMU running a board's semihosting-link build (``m4f-semihost``): the link is two FIFOs in
+    QEMU's working directory (a fresh temporary one), ``tilt-link.in`` (host -> guest) and
+    ``tilt-link.out`` (guest -> host), which the guest reads and writes with semihosting SYS_READ /
+    SYS_WRITE: a whole frame per trap. An emulator-only byte path: QEMU's UART models take one
+    received byte per main-loop pass, which is most of a lockstep step on the UART link
+    (QemuTransport).
+
+    Both FIFOs are opened here O_RDWR (Linux: never blocks, and neither does the guest's open, as
+    each FIFO then has both ends), before QEMU starts, so nothing the firmware sends at boot is lost.
+    A guest blocked in SYS_READ holds QEMU's big lock: QEMU cannot act on SIGTERM then. ``close``
+    therefore closes the FIFOs first: the guest's read then sees the end of its input
+    (TILT_BOARD_EOF) and the firmware exits 0; kill_group follows as the backstop. Because this end
+    holds a reader of its own input FIFO, a dead QEMU gives no EPIPE: writes that stay blocked for
+    ``write_timeout`` s raise TransportError, and the lockstep's liveness check (the process's exit
+    status) sees the death at the next step timeout.
+
+    Reads spin for up to ``spin_s`` before they block in select, as QemuTransport's do: the reply
+    comes within tens of microseconds, and a blocking wait adds a scheduler wake-up to every step.
+    """
+
+    name = "qemu"
+    IN, OUT = "tilt-link.in", "tilt-link.out"
+
+    def __init__(self, elf: Path, icount: str | None = "shift=7,align=off,sleep=off",
+                 machine: str = "mps2-an386", cpu: str = "cortex-m4", log_path: Path | None = None,
+                 extra: list[str] | None = None, spin_s: float = 0.02, write_timeout: float = 2.0) -> None:
+        super().__init__()
+        self.spin_s = spin_s
+        self.write_timeout = write_timeout
+        if shutil.which(QEMU) is None:
+            raise TransportError(f"{QEMU} not found on PATH (apt-get install qemu-system-arm)")
+        self._dir = tempfile.TemporaryDirectory(prefix="tilt-link-")
+        d = Path(self._dir.name)
+        os.mkfifo(d / self.IN, 0o600)
+        os.mkfifo(d / self.OUT, 0o600)
+        self._to_guest = os.open(d / self.IN, os.O_RDWR | os.O_NONBLOCK)
+        self._from_guest = os.open(d / self.OUT, os.O_RDWR | os.O_NONBLOCK)
+        # the UART stays connected to nothing: the link is the FIFOs; faults report via semihosting
+        self.cmd = [QEMU, "-M", machine, "-cpu", cpu, "-kernel", str(Path(elf).resolve()),
+                    "-display", "none", "-monitor", "none", "-nodefaults", "-nic", "none",
+                    "-serial", "null", "-semihosting-config", "enable=on,target=native"]
+        if icount:
+            self.cmd += ["-icount", icount]
+        self.cmd += list(extra or [])
+        self.log_path = Path(log_path).resolve() if log_path else None
+        self._log = open(self.log_path, "w+b") if self.log_path else tempfile.TemporaryFile()
+        self.proc = subprocess.Popen(self.cmd, stdin=subprocess.DEVNULL, stdout=self._log,
+                                     stderr=self._log, start_new_session=True, close_fds=True,
+                                     cwd=d, preexec_fn=_child_setup)
+
+    def log_text(self) -> str:
+        if self._log.closed:
+            return self.log_path.read_text(errors="replace") if self.log_path and self.log_path.is_file() else ""
+        return read_shared(self._log)
+
+    def write(self, data: bytes) -> None:
+        view = memoryview(data)
+        deadline = time.monotonic() + self.write_timeout
+        while view:
+            try:
+                view = view[os.write(self._to_guest, view):]
+                continue
+            except BlockingIOError:
+                pass
+            except OSError as e:
+                raise TransportError(f"semihosting link write failed: {e}") from e
+            left = deadline - time.monotonic()
+            if left <= 0 or self.proc.poll() is not None:
+                raise TransportError("semihosting link: the guest stopped reading (FIFO full)"
+                                     + (f"; QEMU exited ({self.proc.returncode})" if self.proc.poll() is not None else ""))
+            select.select([], [self._to_guest], [], min(left, 0.05))
+
+    def _recv(self) -> bytes | None:
+        try:
+            return os.read(self._from_guest, 65536)
+        except (BlockingIOError, InterruptedError):
+            return None
+
+    def read(self, timeout: float) -> bytes:
+        start = time.monotonic()
+        spin_until = start + min(timeout, self.spin_s)
+        while True:                                  # spin (at least one try), then block
+            data = self._recv()
+            if data is not None:
+                return data
+            if time.monotonic() >= spin_until:
+                break
+        r, _, _ = select.select([self._from_guest], [], [], max(0.0, timeout - (time.monotonic() - start)))
+        if not r:
+            return b""
+        data = self._recv()
+        return b"" if data is None else data
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        super().close()
+        for fd in (self._to_guest, self._from_guest):   # the guest's SYS_READ sees its end of file
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+        if self.proc is not None and self.proc.poll() is None:
+            try:
+                self.proc.wait(timeout=1.0)             # the firmware exits 0 on the end of its input
+            except subprocess.TimeoutExpired:
+                pass
+        kill_group(self.proc)
+        self._log.close()
+        self._dir.cleanup()
 
 
 class SerialTransport(Transport):
