@@ -79,6 +79,7 @@ class HilSpec:
     max_deadline_misses: int = 0              # the real-time verdict's limit
     latency_plot: Path | None = None          # real time: histogram of the reply latencies (PNG)
     realtime_transport: object = None         # tests only: wraps the real-time link (a delaying one)
+    link: str | None = None                   # a QEMU board's byte path: semihost, uart (None: the board's default)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -203,7 +204,7 @@ def run(spec: HilSpec, progress_print: bool = True) -> dict:
     out = run_target(target, gen, traj_dict(fl.trajectory), DT, fl.steps, make_plant, x0, xd0, port=spec.port,
                      baud=spec.baud, tlog_path=None if target == "sil" else tlog, fault_rate=spec.fault_rate,
                      fault_seed=spec.fault_seed, firmware_gen_dir=spec.firmware_gen, realtime=spec.realtime,
-                     realtime_transport=spec.realtime_transport)
+                     realtime_transport=spec.realtime_transport, link=spec.link)
     wall = time.perf_counter() - t0
     res = out.pop("result")
     sil_ref = out.pop("reference")

@@ -40,13 +40,20 @@ def cmd_hil(args) -> dict:
         raise CliError("--latency-plot and --max-deadline-misses belong to --realtime")
     if args.baud <= 0:
         raise CliError(f"--baud: expected a positive rate, found {args.baud}")
+    if args.link is not None:
+        from hil.targets import board_link
+        try:
+            board_link("serial" if args.port else args.target, args.link, args.realtime)
+        except ValueError as e:
+            raise CliError(f"--link {args.link}: {e}") from None
     test_fw = os.environ.get(TEST_FIRMWARE_GEN_ENV)
     spec = hil_run.HilSpec(target=args.target, controller=_artefact(args), flight=_flight(args), port=args.port,
                            baud=args.baud, tlog=Path(args.tlog) if args.tlog else None,
                            fault_rate=args.fault_rate, fault_seed=args.fault_seed,
                            firmware_gen=Path(test_fw) if test_fw else None, realtime=args.realtime,
                            max_deadline_misses=args.max_deadline_misses,
-                           latency_plot=Path(args.latency_plot) if args.latency_plot else None)
+                           latency_plot=Path(args.latency_plot) if args.latency_plot else None,
+                           link=args.link)
     return hil_run.run(spec, progress_print=not args.json)
 
 
@@ -105,6 +112,11 @@ def register(sub) -> None:
     p.add_argument("--max-deadline-misses", type=int, default=0, metavar="N",
                    help="with --realtime: the verdict fails beyond N deadline misses (default 0)")
     p.add_argument("--latency-plot", metavar="FILE", help="with --realtime: histogram of the reply latencies (PNG)")
+    p.add_argument("--link", choices=("semihost", "uart"),
+                   help="a QEMU board's byte path in lockstep: semihost (m4f's default: the emulator-only link, two "
+                        "host FIFOs through semihosting, a frame per trap; the same step code) or uart (the board's "
+                        "UART, as on silicon: QEMU's UART model moves a byte per main-loop pass, about 4x slower); "
+                        "--realtime always runs on the UART")
     add_flight_args(p, duration=20.0)
     p = add_command(sub, "budget", cmd_budget, "check flash, RAM, stack and per-step instructions against the budget",
             "Build the board's firmware with the controller, read flash and RAM (and each RAM region) from the "
