@@ -22,6 +22,12 @@ must compute the same commands. A reply that never arrives (``tail_s`` after the
 filled with a value no controller returns (status -128, NaN payload 0x7fc0dead), so it counts as a
 mismatch: the run is not bit-exact when a command is unaccounted for.
 
+The garbage collector is off during the loop (``no_gc``): a young-generation collection of this
+process takes about 1 ms (median, measured on a 5 s flight), one period. Reference counting still
+frees what the loop drops; what gc would find is collected after it. Real-time scheduling
+(SCHED_FIFO, pinning, mlockall for the harness and the target) is hil/rtsched.py's, applied by
+hil.targets.run_target(rt_priority=...).
+
 Timing is the harness's: a reply is stamped when the harness reads it, so one that lands while the
 plant is being integrated (about 0.1 ms a step) is stamped when that ends. ``latency_s`` is the
 reply's time after its period began (t_k): a miss is a latency beyond one period. The send of step k
@@ -30,6 +36,8 @@ is late by the harness's oversleep (``send_late_s``; the deadlines stay on the f
 """
 from __future__ import annotations
 
+import contextlib
+import gc
 import select
 import time
 from pathlib import Path
@@ -132,36 +140,37 @@ def run_realtime(transport, traj: dict, dt: float, n_steps: int, plant_step, x0,
 
         t0 = time.perf_counter() + lead_s
         take(t0)
-        for k in range(n_steps):
-            t_k = t0 + k * period
-            take(t_k)
-            xs[k], xds[k] = x, xd
-            link.send(protocol.pack_step_in(link.mav, k, x, xd))
-            sent[k] = time.perf_counter()
-            scheduled[k] = t_k
-            send_late[k] = sent[k] - t_k
-            if k > 0:
-                # the reply to step k-1 flies step k if it came before the end of its period, t_k
-                prev = k - 1
-                if prev in replies and arrived[prev] <= t_k:
-                    applied, applied_k = replies[prev], prev
-                else:
-                    miss[prev] = True
-            applied_from[k] = applied_k
-            x, xd = plant_step(k, applied)
-            x = np.asarray(x, np.float32)
-            xd = np.asarray(xd, np.float32)
-            if k % 64 == 0:
-                _check_alive(transport)
-        t_end = t0 + n_steps * period
-        take(t_end)
-        last = n_steps - 1
-        if n_steps and not (last in replies and arrived[last] <= t_end):
-            miss[last] = True
-        # late replies still count for the comparison: wait a little for the stragglers
-        deadline = t_end + tail_s
-        while len(replies) < n_steps and time.perf_counter() < deadline:
-            take(min(deadline, time.perf_counter() + 0.01))
+        with no_gc():   # see the module docstring
+            for k in range(n_steps):
+                t_k = t0 + k * period
+                take(t_k)
+                xs[k], xds[k] = x, xd
+                link.send(protocol.pack_step_in(link.mav, k, x, xd))
+                sent[k] = time.perf_counter()
+                scheduled[k] = t_k
+                send_late[k] = sent[k] - t_k
+                if k > 0:
+                    # the reply to step k-1 flies step k if it came before the end of its period, t_k
+                    prev = k - 1
+                    if prev in replies and arrived[prev] <= t_k:
+                        applied, applied_k = replies[prev], prev
+                    else:
+                        miss[prev] = True
+                applied_from[k] = applied_k
+                x, xd = plant_step(k, applied)
+                x = np.asarray(x, np.float32)
+                xd = np.asarray(xd, np.float32)
+                if k % 64 == 0:
+                    _check_alive(transport)
+            t_end = t0 + n_steps * period
+            take(t_end)
+            last = n_steps - 1
+            if n_steps and not (last in replies and arrived[last] <= t_end):
+                miss[last] = True
+            # late replies still count for the comparison: wait a little for the stragglers
+            deadline = t_end + tail_s
+            while len(replies) < n_steps and time.perf_counter() < deadline:
+                take(min(deadline, time.perf_counter() + 0.01))
         _check_alive(transport)
         wall = time.perf_counter() - t0
         for k, so in replies.items():
@@ -182,6 +191,20 @@ def run_realtime(transport, traj: dict, dt: float, n_steps: int, plant_step, x0,
     finally:
         if own_link:
             link.close()
+
+
+@contextlib.contextmanager
+def no_gc():
+    """The cyclic garbage collector off (and what exists frozen out of its view) for a block."""
+    was = gc.isenabled()
+    gc.freeze()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+        gc.unfreeze()
 
 
 def _selectable(transport):

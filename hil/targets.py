@@ -36,6 +36,7 @@ recovery never trips the failsafe.
 """
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import numpy as np
@@ -95,13 +96,16 @@ def run_target(target: str, gen_dir: Path, traj: dict, dt: float, n_steps: int, 
                timeout_ms: int = 0, reference: LockstepResult | None = None,
                fault_rate: float = 0.0, fault_seed: int = 0, fault_kinds=None,
                step_timeout: float | None = None, firmware_gen_dir: Path | None = None,
-               realtime: bool = False, realtime_transport=None, link: str | None = None) -> dict:
+               realtime: bool = False, realtime_transport=None, link: str | None = None,
+               rt_priority: int = 0, rt_cpu: int | None = None) -> dict:
     """One run at ``target``; see the module docstring. ``firmware_gen_dir`` (tests only) builds the
     firmware from another controller than the SIL reference, to prove a mismatch is caught;
     ``realtime_transport(transport)`` (tests only) wraps the real-time link, e.g. to delay replies.
     Raises hil.errors.TargetError (with the target's last output) when the target fails."""
     ctl = SilController(gen_dir)
     link_used = board_link(target, link, realtime)     # a bad choice fails before anything runs
+    if rt_priority and not realtime:
+        raise ValueError("rt_priority belongs to the real-time mode")
     if realtime and (target == "sil" or fault_rate > 0):
         raise ValueError("the real-time mode needs a link (not sil) and injects no faults")
     sil = None if realtime else (reference or run_sil(ctl, traj, dt, n_steps, make_plant(), x0, x_dot0))
@@ -128,9 +132,17 @@ def run_target(target: str, gen_dir: Path, traj: dict, dt: float, n_steps: int, 
                 if realtime:
                     from hil.realtime import run_realtime
                     sw, sb, ss = ctl.safe_output()
-                    res = run_realtime(transport, traj, dt, n_steps, make_plant(), x0, x_dot0, link=link,
-                                       initial=StepOut(step=-1, w=sw, beta=sb, status=0, cost=0, s=ss),
-                                       timeout_ms=timeout_ms, target=target, shutdown=target != "serial")
+                    sched = contextlib.nullcontext()
+                    if rt_priority:
+                        from hil.rtsched import RealtimeScheduling
+                        proc = getattr(transport, "proc", None)
+                        sched = RealtimeScheduling(rt_priority, proc.pid if proc is not None else None, rt_cpu)
+                    with sched:
+                        res = run_realtime(transport, traj, dt, n_steps, make_plant(), x0, x_dot0, link=link,
+                                           initial=StepOut(step=-1, w=sw, beta=sb, status=0, cost=0, s=ss),
+                                           timeout_ms=timeout_ms, target=target, shutdown=target != "serial")
+                    if rt_priority:
+                        res.extra["realtime"]["scheduling"] = sched.applied
                 else:
                     res = run_lockstep(transport, traj, dt, n_steps, make_plant(), x0, x_dot0, link=link,
                                        timeout_ms=timeout_ms, target=target, shutdown=target != "serial", **kw)

@@ -80,6 +80,8 @@ class HilSpec:
     latency_plot: Path | None = None          # real time: histogram of the reply latencies (PNG)
     realtime_transport: object = None         # tests only: wraps the real-time link (a delaying one)
     link: str | None = None                   # a QEMU board's byte path: semihost, uart (None: the board's default)
+    rt_priority: int = 0                      # real time: SCHED_FIFO priority of the harness and target (0: off)
+    rt_cpu: int | None = None                 # real time with rt_priority: the CPU both are pinned to
 
 
 @dataclasses.dataclass(frozen=True)
@@ -204,7 +206,8 @@ def run(spec: HilSpec, progress_print: bool = True) -> dict:
     out = run_target(target, gen, traj_dict(fl.trajectory), DT, fl.steps, make_plant, x0, xd0, port=spec.port,
                      baud=spec.baud, tlog_path=None if target == "sil" else tlog, fault_rate=spec.fault_rate,
                      fault_seed=spec.fault_seed, firmware_gen_dir=spec.firmware_gen, realtime=spec.realtime,
-                     realtime_transport=spec.realtime_transport, link=spec.link)
+                     realtime_transport=spec.realtime_transport, link=spec.link,
+                     rt_priority=spec.rt_priority, rt_cpu=spec.rt_cpu)
     wall = time.perf_counter() - t0
     res = out.pop("result")
     sil_ref = out.pop("reference")
@@ -254,6 +257,11 @@ def _print_hil(result: dict, target: str) -> None:
               f"(limit {rt['max_deadline_misses']}), {rt['replies_lost']} replies lost; reply after the period's "
               f"start, ms: p50 {lat.get('p50', nan):.3f} p99 {lat.get('p99', nan):.3f} max {lat.get('max', nan):.3f}; "
               f"sends late, ms: p99 {late.get('p99', nan):.3f} max {late.get('max', nan):.3f}")
+        sched = rt.get("scheduling")
+        if sched:
+            print("  scheduling: " + "; ".join(f"{who} {d['policy']} {d['priority']} on CPU {d['cpu']}"
+                                               + (", memory locked" if d["memory_locked"] else "")
+                                               for who, d in sched.items()))
         lb = rt.get("link_budget")
         if lb:
             print(f"  link at {lb['baud']} baud: {lb['bytes_per_period_each_way']:.1f} bytes per period each way; "

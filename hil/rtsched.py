@@ -1,0 +1,188 @@
+"""Real-time scheduling for the real-time HIL mode, and what this machine's scheduler allows.
+
+    apply(priority=50, cpu=1, lock_memory=True)          # this process: SCHED_FIFO 50, CPU 1, mlockall
+    apply(priority=51, cpu=1, pid=proc.pid)              # another process (the host firmware)
+    sleep_jitter(1e-3, 5000, busy_tail_s=3e-4)           # a 1 kHz loop's wake-up lateness, in ms
+
+A 1 kHz loop on a general-purpose kernel misses its period when the scheduler wakes it late: under
+CFS a woken task waits behind others on its CPU (and a sleep is rounded up by the task's 50 us
+timer slack). SCHED_FIFO puts the harness and the firmware ahead of every normal task and gives
+them no timer slack; pinning keeps them off a migrating CPU; mlockall keeps page faults out of the
+loop. Each needs CAP_SYS_NICE / CAP_IPC_LOCK (root): ``apply`` raises RtPermissionError with the
+reason when they are refused, never runs on silently without them.
+"""
+from __future__ import annotations
+
+import ctypes
+import os
+import time
+
+import numpy as np
+
+MCL_CURRENT, MCL_FUTURE = 1, 2
+
+
+class RtPermissionError(PermissionError):
+    """Real-time scheduling was refused (not root, no CAP_SYS_NICE, RLIMIT_RTPRIO, a container)."""
+
+
+def apply(priority: int, cpu: int | None = None, lock_memory: bool = False, pid: int = 0) -> dict:
+    """SCHED_FIFO at ``priority`` (1-99) for ``pid`` (0: this process), pinned to ``cpu`` if given,
+    its memory locked if ``lock_memory`` (this process only). What was set, as a dict."""
+    if not 1 <= priority <= 99:
+        raise ValueError(f"real-time priority {priority}: expected 1..99 (SCHED_FIFO)")
+    who = "this process" if pid == 0 else f"process {pid}"
+    try:
+        os.sched_setscheduler(pid, os.SCHED_FIFO, os.sched_param(priority))
+    except PermissionError as e:
+        raise RtPermissionError(f"SCHED_FIFO priority {priority} refused for {who} ({e.strerror}): run as root "
+                                f"or grant CAP_SYS_NICE (or raise RLIMIT_RTPRIO, ulimit -r)") from None
+    out = {"policy": "SCHED_FIFO", "priority": priority, "cpu": None, "memory_locked": False}
+    if cpu is not None:
+        try:
+            os.sched_setaffinity(pid, {cpu})
+        except OSError as e:
+            raise RtPermissionError(f"pinning {who} to CPU {cpu} refused ({e.strerror}); this machine has "
+                                    f"CPUs {sorted(os.sched_getaffinity(0))}") from None
+        out["cpu"] = cpu
+    if lock_memory:
+        if pid != 0:
+            raise ValueError("lock_memory is for this process only (mlockall)")
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
+            err = ctypes.get_errno()
+            raise RtPermissionError(f"mlockall refused ({os.strerror(err)}): run as root or grant CAP_IPC_LOCK "
+                                    f"(or raise RLIMIT_MEMLOCK, ulimit -l)")
+        out["memory_locked"] = True
+    return out
+
+
+def wait_until(deadline: float, busy_tail_s: float = 0.0) -> None:
+    """Sleep until ``busy_tail_s`` before the perf_counter time ``deadline``, then spin to it."""
+    left = deadline - time.perf_counter() - busy_tail_s
+    if left > 0:
+        time.sleep(left)
+    while time.perf_counter() < deadline:
+        pass
+
+
+def sleep_jitter(period_s: float = 1e-3, n: int = 5000, busy_tail_s: float = 0.0) -> dict:
+    """A loop waking at t_0 + k period (a fixed schedule): the wake-ups' lateness after their
+    instant, in ms (percentiles, max) and the count beyond 0.1, 0.5 and 1 period."""
+    late = np.zeros(n)
+    t0 = time.perf_counter() + period_s
+    for k in range(n):
+        t_k = t0 + k * period_s
+        wait_until(t_k, busy_tail_s)
+        late[k] = time.perf_counter() - t_k
+    ms = late * 1e3
+    return {"n": n, "period_ms": period_s * 1e3, "busy_tail_ms": busy_tail_s * 1e3,
+            **{f"p{p:g}": float(np.percentile(ms, p)) for p in (50, 99, 99.9)}, "max": float(ms.max()),
+            **{f"over_{f:g}_period": int((late > f * period_s).sum()) for f in (0.1, 0.5, 1.0)}}
+
+
+CONFIGS = {   # name: (SCHED_FIFO priority or 0, pinned CPU or None, mlockall, busy tail in s)
+    "cfs": (0, None, False, 0.0),
+    "cfs+tail": (0, None, False, 3e-4),
+    "fifo": (50, None, False, 0.0),
+    "fifo+mlock": (50, None, True, 0.0),
+    **{f"fifo+mlock+cpu{c}": (50, c, True, 0.0) for c in sorted(os.sched_getaffinity(0))},
+    **{f"fifo+mlock+cpu{c}+tail": (50, c, True, 3e-4) for c in sorted(os.sched_getaffinity(0))},
+}
+
+
+def _one(config: str, seconds: float) -> dict:
+    prio, cpu, lock, tail = CONFIGS[config]
+    if prio:
+        apply(prio, cpu, lock)
+    return {"config": config, **sleep_jitter(1e-3, int(seconds * 1000), tail)}
+
+
+def main(argv=None) -> int:
+    """Each configuration of CONFIGS in a child process of its own (so a SCHED_FIFO one leaves the
+    next untouched): the 1 kHz loop's lateness distribution, with the load average beside it."""
+    import argparse
+    import json
+    import subprocess
+    import sys
+    ap = argparse.ArgumentParser(description=main.__doc__)
+    ap.add_argument("--seconds", type=float, default=5.0, help="per configuration (default 5)")
+    ap.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
+    ap.add_argument("--one", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.one:
+        print(json.dumps(_one(args.one, args.seconds)))
+        return 0
+    rows = []
+    for c in args.configs:
+        load = os.getloadavg()[0]
+        p = subprocess.run([sys.executable, "-m", "hil.rtsched", "--one", c, "--seconds", str(args.seconds)],
+                           capture_output=True, text=True)
+        if p.returncode != 0:
+            rows.append({"config": c, "error": p.stderr.strip().splitlines()[-1] if p.stderr.strip() else p.returncode})
+            continue
+        rows.append({**json.loads(p.stdout.strip().splitlines()[-1]), "load_1min": load})
+    print(f"{'config':22s} {'n':>6s} {'p50 ms':>7s} {'p99':>7s} {'p99.9':>7s} {'max':>7s} {'>0.1T':>6s} "
+          f"{'>0.5T':>6s} {'>1T':>5s} {'load':>5s}")
+    for r in rows:
+        if "error" in r:
+            print(f"{r['config']:22s} error: {r['error']}")
+            continue
+        print(f"{r['config']:22s} {r['n']:6d} {r['p50']:7.3f} {r['p99']:7.3f} {r['p99.9']:7.3f} {r['max']:7.3f} "
+              f"{r['over_0.1_period']:6d} {r['over_0.5_period']:6d} {r['over_1_period']:5d} {r['load_1min']:5.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
+
+
+class RealtimeScheduling:
+    """A context: the harness (this process) and the target's process under SCHED_FIFO for the
+    real-time loop, back to their former policy, CPUs and unlocked memory afterwards (the SIL
+    reference and the report that follow need no real-time priority).
+
+    The target gets ``priority + 1``: when its input arrives it preempts the harness (which is
+    integrating the plant meanwhile), so its reply is not queued behind the harness's work. Both are
+    pinned to ``cpu`` (default: the last CPU): a woken SCHED_FIFO task on its own CPU runs at once,
+    and a second CPU stays for everything else on the machine (the pty's kernel worker among it)."""
+
+    def __init__(self, priority: int, target_pid: int | None, cpu: int | None = None) -> None:
+        self.priority, self.target_pid = priority, target_pid
+        self.cpu = max(os.sched_getaffinity(0)) if cpu is None else cpu
+        self.applied: dict = {}
+        self._saved = None
+
+    def __enter__(self):
+        self._saved = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority, os.sched_getaffinity(0))
+        try:
+            self.applied["harness"] = apply(self.priority, self.cpu, lock_memory=True)
+            if self.target_pid is not None:
+                self.applied["target"] = apply(min(99, self.priority + 1), self.cpu, pid=self.target_pid)
+        except BaseException:
+            self._restore()
+            raise
+        return self
+
+    def __exit__(self, *exc):
+        self._restore()
+        return False
+
+    def _restore(self) -> None:
+        policy, prio, cpus = self._saved
+        try:
+            ctypes.CDLL(None).munlockall()
+            os.sched_setscheduler(0, policy, os.sched_param(prio))
+            os.sched_setaffinity(0, cpus)
+        except OSError:  # pragma: no cover - restoring what was set a moment ago
+            pass
+
+
+def check_permitted(priority: int, cpu: int | None = None) -> None:
+    """Raise RtPermissionError (or ValueError for a bad priority or CPU) when ``RealtimeScheduling``
+    would be refused: this process takes the policy, the CPU and the memory lock once, and gives
+    them back."""
+    if cpu is not None and cpu not in os.sched_getaffinity(0):
+        raise ValueError(f"CPU {cpu} is not one of this machine's {sorted(os.sched_getaffinity(0))}")
+    with RealtimeScheduling(priority, None, cpu):
+        pass
