@@ -40,6 +40,16 @@ def cmd_hil(args) -> dict:
         raise CliError("--latency-plot and --max-deadline-misses belong to --realtime")
     if args.baud <= 0:
         raise CliError(f"--baud: expected a positive rate, found {args.baud}")
+    if (args.rt_priority or args.rt_cpu is not None) and not args.realtime:
+        raise CliError("--rt-priority and --rt-cpu belong to --realtime")
+    if args.rt_cpu is not None and not args.rt_priority:
+        raise CliError("--rt-cpu needs --rt-priority")
+    if args.rt_priority:
+        from hil.rtsched import RtPermissionError, check_permitted
+        try:
+            check_permitted(args.rt_priority, args.rt_cpu)
+        except (ValueError, RtPermissionError) as e:
+            raise CliError(f"--rt-priority {args.rt_priority}: {e}") from None
     if args.link is not None:
         from hil.targets import board_link
         try:
@@ -53,7 +63,7 @@ def cmd_hil(args) -> dict:
                            firmware_gen=Path(test_fw) if test_fw else None, realtime=args.realtime,
                            max_deadline_misses=args.max_deadline_misses,
                            latency_plot=Path(args.latency_plot) if args.latency_plot else None,
-                           link=args.link)
+                           link=args.link, rt_priority=args.rt_priority, rt_cpu=args.rt_cpu)
     return hil_run.run(spec, progress_print=not args.json)
 
 
@@ -112,6 +122,11 @@ def register(sub) -> None:
     p.add_argument("--max-deadline-misses", type=int, default=0, metavar="N",
                    help="with --realtime: the verdict fails beyond N deadline misses (default 0)")
     p.add_argument("--latency-plot", metavar="FILE", help="with --realtime: histogram of the reply latencies (PNG)")
+    p.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                   help="with --realtime: run the harness and the target's process under SCHED_FIFO (the harness at "
+                        "N, 1-99, the target at N+1), pinned to one CPU, the harness's memory locked (needs root or "
+                        "CAP_SYS_NICE and CAP_IPC_LOCK; refused: exit status 2 with the reason); default off")
+    p.add_argument("--rt-cpu", type=int, metavar="C", help="with --rt-priority: the CPU (default the last one)")
     p.add_argument("--link", choices=("semihost", "uart"),
                    help="a QEMU board's byte path in lockstep: semihost (m4f's default: the emulator-only link, two "
                         "host FIFOs through semihosting, a frame per trap; the same step code) or uart (the board's "
