@@ -21,10 +21,11 @@ they wait: the failsafe cannot fire, the answers are the same). The result adds 
 deadline misses, replies lost, latency percentiles and histogram, and, with a port, the link's byte
 budget per period.
 
-link ("semihost" or "uart"; QEMU boards only, default: the board's first, hil/boards.py) is the
-byte path of a QEMU board's lockstep: the m4f runs its semihosting-link build (m4f-semihost: a frame
-per trap through two host FIFOs, the same step code) unless link="uart"; the real-time mode always
-runs on the UART. The result's ``link`` names it (None off QEMU).
+link is the byte path. A QEMU board ("semihost" or "uart"; default: the board's first,
+hil/boards.py): the m4f runs its semihosting-link build (m4f-semihost: a frame per trap through two
+host FIFOs, the same step code) unless link="uart"; the real-time mode always runs on the UART. The
+host firmware: "pty" (default) or "socket" (a Unix socket pair: no kernel worker between the two
+processes, hil.transports.SocketTransport). The result's ``link`` names it (None for sil, serial).
 
 fault_rate > 0 (lockstep only, not for "sil") wraps the link in hil.faults.FaultyTransport(rate,
 fault_seed): the lockstep frames are damaged in both directions, the host recovers, and the result
@@ -48,19 +49,28 @@ from hil.compare import compare_runs
 from hil.errors import TargetError, tail
 from hil.lockstep import Link, LockstepResult, StepOut, run_lockstep
 from hil.sil import SilController, run_sil
-from hil.transports import PtyTransport, QemuSemihostTransport, QemuTransport, SerialTransport
+from hil.transports import PtyTransport, QemuSemihostTransport, QemuTransport, SerialTransport, SocketTransport
 
 QEMU_ICOUNT = "shift=7,align=off,sleep=off"
 QEMU_RT_ICOUNT = "shift=7,align=off,sleep=on"
 TARGETS = ("sil", "host", *BOARDS, "serial")
 
 
+HOST_LINKS = ("pty", "socket")
+
+
 def board_link(target: str, link: str | None, realtime: bool) -> str | None:
-    """The byte path a QEMU board runs on (None for the other targets): ``link``, or the board's
-    default; the real-time mode always takes the UART (the semihosting link has no read timeout)."""
+    """The byte path a target runs on (None for sil and serial): ``link``, or the default. The host
+    firmware: a pty (default) or a socket pair. A QEMU board: its default (hil/boards.py), but the
+    real-time mode always takes the UART (the semihosting link has no read timeout)."""
+    if target == "host":
+        if link not in (None, *HOST_LINKS):
+            raise ValueError(f"link={link!r}: target host has {', '.join(HOST_LINKS)}")
+        return link or HOST_LINKS[0]
     if target not in BOARDS:
         if link is not None:
-            raise ValueError(f"link={link!r}: only a QEMU board ({', '.join(BOARDS)}) has a choice of link")
+            raise ValueError(f"link={link!r}: only the host and a QEMU board ({', '.join(BOARDS)}) have a "
+                             f"choice of link")
         return None
     links = BOARDS[target].links()
     if link is None:
@@ -74,8 +84,8 @@ def board_link(target: str, link: str | None, realtime: bool) -> str | None:
 
 def _transport(target: str, fw_gen: Path, port: str | None, baud: int, realtime: bool, link: str | None = None):
     if target == "host":
-        board_link(target, link, realtime)
-        return PtyTransport([str(build_firmware("host", fw_gen))])
+        cls = SocketTransport if board_link(target, link, realtime) == "socket" else PtyTransport
+        return cls([str(build_firmware("host", fw_gen))])
     if target in BOARDS:
         b = BOARDS[target]
         if board_link(target, link, realtime) == "semihost":

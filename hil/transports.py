@@ -1,4 +1,4 @@
-"""Byte transports to a target: the host firmware on a pty, QEMU's UART over TCP, QEMU's
+"""Byte transports to a target: the host firmware on a pty or a socket pair, QEMU's UART over TCP, QEMU's
 emulator-only semihosting link over two FIFOs, a real serial port.
 
 Every transport has the same small interface (``write(bytes)``, ``read(timeout) -> bytes``,
@@ -218,6 +218,63 @@ class PtyTransport(Transport):
             os.close(self._master)
         except OSError:
             pass
+        self._stderr.close()
+
+
+class SocketTransport(Transport):
+    """Spawn the host firmware on one end of a Unix stream socket pair (``--fd N``), the other end
+    here. The pty's alternative for the real-time mode: a pty hands its bytes to the reader through
+    a kernel worker thread (the tty flip buffer), an ordinary-priority task that waits behind the
+    machine's load even when harness and firmware run SCHED_FIFO; a socket wakes the reader
+    directly."""
+
+    name = "socket"
+
+    def __init__(self, cmd: list[str], stderr_path: Path | None = None) -> None:
+        super().__init__()
+        mine, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
+        self._sock = mine
+        self._stderr = open(stderr_path, "w+b") if stderr_path else tempfile.TemporaryFile()
+        try:
+            self.proc = subprocess.Popen([*cmd, "--fd", str(theirs.fileno())], pass_fds=[theirs.fileno()],
+                                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                         stderr=self._stderr, start_new_session=True, preexec_fn=_child_setup)
+        finally:
+            theirs.close()
+        self._sock.setblocking(False)
+
+    def write(self, data: bytes) -> None:
+        try:
+            self._sock.setblocking(True)
+            self._sock.sendall(data)
+        except OSError as e:
+            raise TransportError(f"socket write failed: {e}") from e
+        finally:
+            self._sock.setblocking(False)
+
+    def read(self, timeout: float) -> bytes:
+        r, _, _ = select.select([self._sock], [], [], max(0.0, timeout))
+        if not r:
+            return b""
+        try:
+            data = self._sock.recv(65536)
+        except (BlockingIOError, InterruptedError):
+            return b""
+        except OSError:
+            data = b""
+        if not data:  # the firmware closed its end (it exited)
+            time.sleep(min(timeout, 0.01))
+        return data
+
+    def log_text(self) -> str:
+        return "" if self._stderr.closed else read_shared(self._stderr)
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        super().close()
+        self._sock.close()
+        kill_group(self.proc)
         self._stderr.close()
 
 

@@ -68,8 +68,9 @@ def test_link_choice():
     assert board_link("m4f", "uart", False) == "uart"
     assert board_link("m4f", None, True) == "uart"          # the real-time mode needs the read timeout
     assert board_link("f405", None, False) == "uart" and board_link("m7", None, False) == "uart"
-    assert board_link("host", None, False) is None
-    for bad in (("m4f", "semihost", True), ("f405", "semihost", False), ("host", "uart", False),
+    assert board_link("host", None, False) == "pty" and board_link("host", "socket", True) == "socket"
+    assert board_link("sil", None, False) is None
+    for bad in (("m4f", "semihost", True), ("f405", "semihost", False), ("host", "uart", False), ("sil", "pty", False),
                 ("m4f", "tcp", False)):
         with pytest.raises(ValueError):
             board_link(*bad)
