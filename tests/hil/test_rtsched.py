@@ -1,0 +1,69 @@
+"""Real-time scheduling of the real-time mode (hil/rtsched.py, `tiltctl hil --realtime --rt-priority`)
+and the host firmware's socket link: the policy is really applied to the harness and to the firmware
+process during the loop, given back afterwards, refused with the reason (exit status 2), and the
+run stays bit-exact with the delayed SIL. No figure of time is asserted."""
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from hil import rtsched
+from hil.transports import TransportWrapper
+from test_realtime import cli_json, exact_gen, rt_run  # noqa: F401 (exact_gen is a fixture)
+
+
+class PolicySpy(TransportWrapper):
+    """Records the scheduling policy of the harness and of the target process at each send."""
+
+    def __init__(self, inner):
+        super().__init__(inner)
+        self.seen = set()
+
+    def write(self, data: bytes) -> None:
+        self.seen.add((os.sched_getscheduler(0), os.sched_getscheduler(self.inner.proc.pid),
+                       tuple(os.sched_getaffinity(self.inner.proc.pid))))
+        self.inner.write(data)
+
+
+def test_rt_priority_applied_during_the_loop_and_given_back(exact_gen):
+    before = (os.sched_getscheduler(0), os.sched_getaffinity(0))
+    spies = []
+
+    def spy(t):
+        spies.append(PolicySpy(t))
+        return spies[-1]
+
+    r = rt_run(exact_gen, duration=0.3, transport=spy, rt_priority=10)
+    assert r["bit_exact"] and r["realtime"]["replies_lost"] == 0
+    sched = r["realtime"]["scheduling"]
+    cpu = max(os.sched_getaffinity(0))
+    assert sched["harness"] == {"policy": "SCHED_FIFO", "priority": 10, "cpu": cpu, "memory_locked": True}
+    assert sched["target"]["priority"] == 11 and sched["target"]["cpu"] == cpu
+    # every step's send (the upload's frames come before the policy is set)
+    assert (os.SCHED_FIFO, os.SCHED_FIFO, (cpu,)) in spies[0].seen
+    assert (os.sched_getscheduler(0), os.sched_getaffinity(0)) == before   # the SIL and report run as before
+
+
+def test_socket_link_realtime_bit_exact(exact_gen):
+    kinds = []
+    r = rt_run(exact_gen, duration=0.5, link="socket", transport=lambda t: kinds.append(type(t).__name__) or t)
+    assert r["link"] == "socket" and kinds == ["SocketTransport"]
+    assert r["bit_exact"] and r["mismatches"] == 0 and r["realtime"]["replies_lost"] == 0
+
+
+def test_rt_priority_refused_or_misused_is_exit_2(exact_gen, capsys, monkeypatch):
+    rt = ["--target", "host", "--gen", str(exact_gen), "--realtime", "--duration", "0.1"]
+    for bad in (["--target", "host", "--gen", str(exact_gen), "--rt-priority", "10"],
+                rt + ["--rt-priority", "100"], rt + ["--rt-cpu", "0"], rt + ["--rt-priority", "10", "--rt-cpu", "64"]):
+        code, _, err = cli_json(bad, capsys, monkeypatch)
+        assert code == 2 and err.strip(), (bad, err)
+
+    def refuse(*a):
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(rtsched.os, "sched_setscheduler", refuse)
+    code, _, err = cli_json(rt + ["--rt-priority", "10"], capsys, monkeypatch)
+    assert code == 2 and "CAP_SYS_NICE" in err and "refused" in err, err
+    with pytest.raises(rtsched.RtPermissionError):
+        rtsched.check_permitted(10)
