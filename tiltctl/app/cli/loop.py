@@ -127,11 +127,12 @@ def register(sub) -> None:
                         "N, 1-99, the target at N+1), pinned to one CPU, the harness's memory locked (needs root or "
                         "CAP_SYS_NICE and CAP_IPC_LOCK; refused: exit status 2 with the reason); default off")
     p.add_argument("--rt-cpu", type=int, metavar="C", help="with --rt-priority: the CPU (default the last one)")
-    p.add_argument("--link", choices=("semihost", "uart"),
-                   help="a QEMU board's byte path in lockstep: semihost (m4f's default: the emulator-only link, two "
-                        "host FIFOs through semihosting, a frame per trap; the same step code) or uart (the board's "
-                        "UART, as on silicon: QEMU's UART model moves a byte per main-loop pass, about 4x slower); "
-                        "--realtime always runs on the UART")
+    p.add_argument("--link", choices=("semihost", "uart", "pty", "socket"),
+                   help="the byte path. A QEMU board in lockstep: semihost (m4f's default: the emulator-only link, "
+                        "two host FIFOs through semihosting, a frame per trap; the same step code) or uart (the "
+                        "board's UART, as on silicon: QEMU's UART model moves a byte per main-loop pass, several "
+                        "times slower); --realtime always runs on the UART. The host: pty (default) or socket (a "
+                        "Unix socket pair: no kernel worker between harness and firmware)")
     add_flight_args(p, duration=20.0)
     p = add_command(sub, "budget", cmd_budget, "check flash, RAM, stack and per-step instructions against the budget",
             "Build the board's firmware with the controller, read flash and RAM (and each RAM region) from the "
