@@ -177,12 +177,3 @@ class RealtimeScheduling:
         except OSError:  # pragma: no cover - restoring what was set a moment ago
             pass
 
-
-def check_permitted(priority: int, cpu: int | None = None) -> None:
-    """Raise RtPermissionError (or ValueError for a bad priority or CPU) when ``RealtimeScheduling``
-    would be refused: this process takes the policy, the CPU and the memory lock once, and gives
-    them back."""
-    if cpu is not None and cpu not in os.sched_getaffinity(0):
-        raise ValueError(f"CPU {cpu} is not one of this machine's {sorted(os.sched_getaffinity(0))}")
-    with RealtimeScheduling(priority, None, cpu):
-        pass

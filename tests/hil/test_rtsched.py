@@ -65,5 +65,6 @@ def test_rt_priority_refused_or_misused_is_exit_2(exact_gen, capsys, monkeypatch
     monkeypatch.setattr(rtsched.os, "sched_setscheduler", refuse)
     code, _, err = cli_json(rt + ["--rt-priority", "10"], capsys, monkeypatch)
     assert code == 2 and "CAP_SYS_NICE" in err and "refused" in err, err
+    assert err.strip().count("\n") == 0          # one line: the reason, no traceback
     with pytest.raises(rtsched.RtPermissionError):
-        rtsched.check_permitted(10)
+        rtsched.apply(10)

@@ -44,12 +44,10 @@ def cmd_hil(args) -> dict:
         raise CliError("--rt-priority and --rt-cpu belong to --realtime")
     if args.rt_cpu is not None and not args.rt_priority:
         raise CliError("--rt-cpu needs --rt-priority")
-    if args.rt_priority:
-        from hil.rtsched import RtPermissionError, check_permitted
-        try:
-            check_permitted(args.rt_priority, args.rt_cpu)
-        except (ValueError, RtPermissionError) as e:
-            raise CliError(f"--rt-priority {args.rt_priority}: {e}") from None
+    if args.rt_priority and not 1 <= args.rt_priority <= 99:
+        raise CliError(f"--rt-priority: expected a SCHED_FIFO priority 1..99, found {args.rt_priority}")
+    if args.rt_cpu is not None and args.rt_cpu not in os.sched_getaffinity(0):
+        raise CliError(f"--rt-cpu: CPU {args.rt_cpu} is not one of this machine's {sorted(os.sched_getaffinity(0))}")
     if args.link is not None:
         from hil.targets import board_link
         try:
