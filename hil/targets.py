@@ -21,6 +21,12 @@ they wait: the failsafe cannot fire, the answers are the same). The result adds 
 deadline misses, replies lost, latency percentiles and histogram, and, with a port, the link's byte
 budget per period.
 
+link is the byte path. A QEMU board ("semihost" or "uart"; default: the board's first,
+hil/boards.py): the m4f runs its semihosting-link build (m4f-semihost: a frame per trap through two
+host FIFOs, the same step code) unless link="uart"; the real-time mode always runs on the UART. The
+host firmware: "pty" (default) or "socket" (a Unix socket pair: no kernel worker between the two
+processes, hil.transports.SocketTransport). The result's ``link`` names it (None for sil, serial).
+
 fault_rate > 0 (lockstep only, not for "sil") wraps the link in hil.faults.FaultyTransport(rate,
 fault_seed): the lockstep frames are damaged in both directions, the host recovers, and the result
 adds `faults_injected` (counts by direction and kind), `recoveries` (resends, discards, bad frames,
@@ -31,6 +37,7 @@ recovery never trips the failsafe.
 """
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import numpy as np
@@ -42,18 +49,48 @@ from hil.compare import compare_runs
 from hil.errors import TargetError, tail
 from hil.lockstep import Link, LockstepResult, StepOut, run_lockstep
 from hil.sil import SilController, run_sil
-from hil.transports import PtyTransport, QemuTransport, SerialTransport
+from hil.transports import PtyTransport, QemuSemihostTransport, QemuTransport, SerialTransport, SocketTransport
 
 QEMU_ICOUNT = "shift=7,align=off,sleep=off"
 QEMU_RT_ICOUNT = "shift=7,align=off,sleep=on"
 TARGETS = ("sil", "host", *BOARDS, "serial")
 
 
-def _transport(target: str, fw_gen: Path, port: str | None, baud: int, realtime: bool):
+HOST_LINKS = ("pty", "socket")
+
+
+def board_link(target: str, link: str | None, realtime: bool) -> str | None:
+    """The byte path a target runs on (None for sil and serial): ``link``, or the default. The host
+    firmware: a pty (default) or a socket pair. A QEMU board: its default (hil/boards.py), but the
+    real-time mode always takes the UART (the semihosting link has no read timeout)."""
     if target == "host":
-        return PtyTransport([str(build_firmware("host", fw_gen))])
+        if link not in (None, *HOST_LINKS):
+            raise ValueError(f"link={link!r}: target host has {', '.join(HOST_LINKS)}")
+        return link or HOST_LINKS[0]
+    if target not in BOARDS:
+        if link is not None:
+            raise ValueError(f"link={link!r}: only the host and a QEMU board ({', '.join(BOARDS)}) have a "
+                             f"choice of link")
+        return None
+    links = BOARDS[target].links()
+    if link is None:
+        return "uart" if realtime else links[0]
+    if link not in links:
+        raise ValueError(f"link={link!r}: target {target} has {', '.join(links)}")
+    if realtime and link != "uart":
+        raise ValueError("the real-time mode runs on the UART: the semihosting link has no read timeout")
+    return link
+
+
+def _transport(target: str, fw_gen: Path, port: str | None, baud: int, realtime: bool, link: str | None = None):
+    if target == "host":
+        cls = SocketTransport if board_link(target, link, realtime) == "socket" else PtyTransport
+        return cls([str(build_firmware("host", fw_gen))])
     if target in BOARDS:
         b = BOARDS[target]
+        if board_link(target, link, realtime) == "semihost":
+            return QemuSemihostTransport(build_firmware(b.semihost_build, fw_gen), icount=QEMU_ICOUNT,
+                                         machine=b.machine, cpu=b.cpu)
         rt = realtime and b.rt_build is not None
         elf = build_firmware(b.rt_build if rt else b.qemu_build, fw_gen)
         return QemuTransport(elf, icount=QEMU_RT_ICOUNT if rt else QEMU_ICOUNT, machine=b.machine, cpu=b.cpu)
@@ -69,12 +106,16 @@ def run_target(target: str, gen_dir: Path, traj: dict, dt: float, n_steps: int, 
                timeout_ms: int = 0, reference: LockstepResult | None = None,
                fault_rate: float = 0.0, fault_seed: int = 0, fault_kinds=None,
                step_timeout: float | None = None, firmware_gen_dir: Path | None = None,
-               realtime: bool = False, realtime_transport=None) -> dict:
+               realtime: bool = False, realtime_transport=None, link: str | None = None,
+               rt_priority: int = 0, rt_cpu: int | None = None) -> dict:
     """One run at ``target``; see the module docstring. ``firmware_gen_dir`` (tests only) builds the
     firmware from another controller than the SIL reference, to prove a mismatch is caught;
     ``realtime_transport(transport)`` (tests only) wraps the real-time link, e.g. to delay replies.
     Raises hil.errors.TargetError (with the target's last output) when the target fails."""
     ctl = SilController(gen_dir)
+    link_used = board_link(target, link, realtime)     # a bad choice fails before anything runs
+    if rt_priority and not realtime:
+        raise ValueError("rt_priority belongs to the real-time mode")
     if realtime and (target == "sil" or fault_rate > 0):
         raise ValueError("the real-time mode needs a link (not sil) and injects no faults")
     sil = None if realtime else (reference or run_sil(ctl, traj, dt, n_steps, make_plant(), x0, x_dot0))
@@ -82,7 +123,7 @@ def run_target(target: str, gen_dir: Path, traj: dict, dt: float, n_steps: int, 
     if target == "sil":
         res = sil
     else:
-        transport = _transport(target, fw_gen, port, baud, realtime)
+        transport = _transport(target, fw_gen, port, baud, realtime, link)
         kw = {}
         if fault_rate > 0:
             if step_timeout is None:
@@ -101,9 +142,17 @@ def run_target(target: str, gen_dir: Path, traj: dict, dt: float, n_steps: int, 
                 if realtime:
                     from hil.realtime import run_realtime
                     sw, sb, ss = ctl.safe_output()
-                    res = run_realtime(transport, traj, dt, n_steps, make_plant(), x0, x_dot0, link=link,
-                                       initial=StepOut(step=-1, w=sw, beta=sb, status=0, cost=0, s=ss),
-                                       timeout_ms=timeout_ms, target=target, shutdown=target != "serial")
+                    sched = contextlib.nullcontext()
+                    if rt_priority:
+                        from hil.rtsched import RealtimeScheduling
+                        proc = getattr(transport, "proc", None)
+                        sched = RealtimeScheduling(rt_priority, proc.pid if proc is not None else None, rt_cpu)
+                    with sched:
+                        res = run_realtime(transport, traj, dt, n_steps, make_plant(), x0, x_dot0, link=link,
+                                           initial=StepOut(step=-1, w=sw, beta=sb, status=0, cost=0, s=ss),
+                                           timeout_ms=timeout_ms, target=target, shutdown=target != "serial")
+                    if rt_priority:
+                        res.extra["realtime"]["scheduling"] = sched.applied
                 else:
                     res = run_lockstep(transport, traj, dt, n_steps, make_plant(), x0, x_dot0, link=link,
                                        timeout_ms=timeout_ms, target=target, shutdown=target != "serial", **kw)
@@ -139,6 +188,7 @@ def run_target(target: str, gen_dir: Path, traj: dict, dt: float, n_steps: int, 
             "cost_unit": res.cost_unit, "retries": res.retries, "stale": res.stale,
             "recoveries": res.recoveries, "link_status": res.link_status,
             "board_messages": res.extra.get("board_messages", []), **faults, **rt,
+            "link": link_used,
             "result": res, "reference": sil}
 
 

@@ -40,13 +40,28 @@ def cmd_hil(args) -> dict:
         raise CliError("--latency-plot and --max-deadline-misses belong to --realtime")
     if args.baud <= 0:
         raise CliError(f"--baud: expected a positive rate, found {args.baud}")
+    if (args.rt_priority or args.rt_cpu is not None) and not args.realtime:
+        raise CliError("--rt-priority and --rt-cpu belong to --realtime")
+    if args.rt_cpu is not None and not args.rt_priority:
+        raise CliError("--rt-cpu needs --rt-priority")
+    if args.rt_priority and not 1 <= args.rt_priority <= 99:
+        raise CliError(f"--rt-priority: expected a SCHED_FIFO priority 1..99, found {args.rt_priority}")
+    if args.rt_cpu is not None and args.rt_cpu not in os.sched_getaffinity(0):
+        raise CliError(f"--rt-cpu: CPU {args.rt_cpu} is not one of this machine's {sorted(os.sched_getaffinity(0))}")
+    if args.link is not None:
+        from hil.targets import board_link
+        try:
+            board_link("serial" if args.port else args.target, args.link, args.realtime)
+        except ValueError as e:
+            raise CliError(f"--link {args.link}: {e}") from None
     test_fw = os.environ.get(TEST_FIRMWARE_GEN_ENV)
     spec = hil_run.HilSpec(target=args.target, controller=_artefact(args), flight=_flight(args), port=args.port,
                            baud=args.baud, tlog=Path(args.tlog) if args.tlog else None,
                            fault_rate=args.fault_rate, fault_seed=args.fault_seed,
                            firmware_gen=Path(test_fw) if test_fw else None, realtime=args.realtime,
                            max_deadline_misses=args.max_deadline_misses,
-                           latency_plot=Path(args.latency_plot) if args.latency_plot else None)
+                           latency_plot=Path(args.latency_plot) if args.latency_plot else None,
+                           link=args.link, rt_priority=args.rt_priority, rt_cpu=args.rt_cpu)
     return hil_run.run(spec, progress_print=not args.json)
 
 
@@ -105,6 +120,17 @@ def register(sub) -> None:
     p.add_argument("--max-deadline-misses", type=int, default=0, metavar="N",
                    help="with --realtime: the verdict fails beyond N deadline misses (default 0)")
     p.add_argument("--latency-plot", metavar="FILE", help="with --realtime: histogram of the reply latencies (PNG)")
+    p.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                   help="with --realtime: run the harness and the target's process under SCHED_FIFO (the harness at "
+                        "N, 1-99, the target at N+1), pinned to one CPU, the harness's memory locked (needs root or "
+                        "CAP_SYS_NICE and CAP_IPC_LOCK; refused: exit status 2 with the reason); default off")
+    p.add_argument("--rt-cpu", type=int, metavar="C", help="with --rt-priority: the CPU (default the last one)")
+    p.add_argument("--link", choices=("semihost", "uart", "pty", "socket"),
+                   help="the byte path. A QEMU board in lockstep: semihost (m4f's default: the emulator-only link, "
+                        "two host FIFOs through semihosting, a frame per trap; the same step code) or uart (the "
+                        "board's UART, as on silicon: QEMU's UART model moves a byte per main-loop pass, several "
+                        "times slower); --realtime always runs on the UART. The host: pty (default) or socket (a "
+                        "Unix socket pair: no kernel worker between harness and firmware)")
     add_flight_args(p, duration=20.0)
     p = add_command(sub, "budget", cmd_budget, "check flash, RAM, stack and per-step instructions against the budget",
             "Build the board's firmware with the controller, read flash and RAM (and each RAM region) from the "
