@@ -129,3 +129,90 @@ def test_resume_refuses_a_foreign_parquet(tmp_path):
     pq.write_table(pa.table({"seed": [1, 2]}), f)
     with pytest.raises(ValueError, match="--out: .*not a tiltctl sweep results file"):
         sweep.run(CFG, SEEDS, f, workers=1, progress=False)
+
+
+# --- grid sweeps (the robustness envelope) -------------------------------------------------------
+GRID = sweep.parse_grid("wind=0:0.2:2,servo-rate=150,600,model-error=0,1")
+GRID_CFG = sweep.Config(level="mil", controller="smc", duration=0.5, grid=GRID)
+
+
+def test_grid_parsing():
+    assert GRID == (("wind", (0.0, 0.2)), ("servo-rate", (150.0, 600.0)), ("model-error", (0.0, 1.0)))
+    assert sweep.parse_grid(["wind=0.1", "servo-rate=50:600:3"]) == (("wind", (0.1,)),
+                                                                    ("servo-rate", (50.0, 325.0, 600.0)))
+    assert len(sweep.grid_cells(GRID)) == 8 and sweep.grid_cells(GRID)[1] == {
+        "wind_frac": 0.0, "servo_rate_dps": 150.0, "model_error": 1.0}
+    # the paper's condition: wind inside 0.05-0.10 (none here: the nearest, 0.0), 150 deg/s, model error 1
+    assert sweep.paper_cells(GRID) == [1]
+    assert sweep.paper_cells(sweep.parse_grid("wind=0,0.05,0.1,0.2")) == [1, 2]
+
+
+@pytest.mark.parametrize("text", ["gust=0:1:3", "wind", "wind=0:0.2", "wind=0.2:0:3", "wind=0:2:3", "wind=a,b",
+                                  "servo-rate=0,100", "wind=0.1,0.1", "wind=0:0.1:1", "model-error=-1",
+                                  "wind=0.1,wind=0.2", "0.1,wind=0.2"])
+def test_bad_grid_names_the_flag(text, tmp_path, capsys):
+    from tiltctl.app import cli
+    assert cli.main(["sweep", "--grid", text, "--out", str(tmp_path / "g.parquet")]) == 2
+    assert "--grid" in capsys.readouterr().err
+
+
+def test_grid_conflicts_are_bad_input(tmp_path, capsys):
+    from tiltctl.app import cli
+    assert cli.main(["sweep", "--grid", "wind=0,0.1", "--wind", "0:0.2", "--out", str(tmp_path / "g.parquet")]) == 2
+    assert "--grid" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def grid_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("grid") / "grid.parquet"
+    res = sweep.run(GRID_CFG, [1, 2], out, workers=2, batch=5, progress=False)
+    return out, res
+
+
+def test_grid_flies_every_cell_with_every_seed(grid_run):
+    out, res = grid_run
+    rows = pq.read_table(out).to_pylist()
+    assert sorted((r["cell"], r["seed"]) for r in rows) == [(c, s) for c in range(8) for s in (1, 2)]
+    cells = sweep.grid_cells(GRID)
+    for r in rows:
+        for k, v in cells[r["cell"]].items():
+            assert r[k] == v
+        assert r["challenges"] == "motor-lag,servo-rate,actuation-error,params,wind"
+    g = res["grid"]
+    assert [c["runs"] for c in g["cells"]] == [2] * 8
+    assert sum(c["diverged"] for c in g["cells"]) == sum(r["diverged"] for r in rows)
+    assert g["safe_cells"] == [c["cell"] for c in g["cells"] if c["diverged"] == 0]
+    assert res["plot"].endswith(".png")
+    # the same seed in two cells differs only by the cells' values: wind 0 and 0.2 give other flights
+    by = {(r["cell"], r["seed"]): r["tt_mae"] for r in rows}
+    assert by[(0, 1)] != by[(4, 1)]
+
+
+def test_grid_resumes_only_the_missing_cells(grid_run, tmp_path):
+    out, _ = grid_run
+    t = pq.read_table(out)
+    keep = [r for r in t.to_pylist() if r["cell"] < 5]
+    f = tmp_path / "g.parquet"
+    sweep.write_results(f, keep, json.loads(t.schema.metadata[b"tiltctl.sweep"]))
+    res = sweep.run(GRID_CFG, [1, 2], f, workers=1, batch=20, progress=False, make_plot=False)
+    assert res["runs_resumed"] == 10 and res["runs_new"] == 6 and res["complete"]
+    # the same flights whatever the batching (task_runs: the task's size, not the flight)
+    def same(rows):
+        return sorted(({k: v for k, v in r.items() if k != "task_runs"} for r in _strip(rows)),
+                      key=lambda r: (r["cell"], r["seed"]))
+    assert same(pq.read_table(f).to_pylist()) == same(t.to_pylist())
+
+
+def test_model_error_scales_the_papers_parameter_errors():
+    """model error 0 with the params challenge on flies the exact parameters (as params off does),
+    1 the paper's challenged ones."""
+    from tiltctl.app.sweep.config import base_spec
+    from tiltctl.app.sweep.flights import run_batch
+    base = {**base_spec(sweep.Config(duration=0.5, challenges=("params",))), "seeds": [3]}
+    off = run_batch({**base_spec(sweep.Config(duration=0.5, challenges=())), "seeds": [3]})[0]
+    paper = run_batch(base)[0]
+    gspec = base_spec(sweep.Config(duration=0.5, challenges=("params",), grid=sweep.parse_grid("model-error=0,1,2")))
+    g = {c: run_batch({**gspec, "seeds": [3], "runs": [[c, 3]]})[0] for c in range(3)}
+    assert g[0]["tt_mae"] == off["tt_mae"] and g[0]["model_error"] == 0.0
+    assert g[1]["tt_mae"] == pytest.approx(paper["tt_mae"], rel=1e-9) and paper["model_error"] == 1.0
+    assert g[2]["tt_mae"] != pytest.approx(g[1]["tt_mae"], rel=1e-3)

@@ -34,9 +34,11 @@ def _parse_challenges(text: str | None) -> tuple:
 def config_from_args(args):
     """The sweep's typed settings (tiltctl.app.sweep.Config) from the command's flags."""
     from tiltctl.app import sweep
+    from tiltctl.app.sweep import grid as sweep_grid
     wind = sweep.parse_range(args.wind, "wind")
     servo = sweep.parse_range(args.servo_rate, "servo_rate")
-    ch = set(_parse_challenges(args.challenge))
+    grid = sweep_grid.parse_grid(getattr(args, "grid", None))
+    ch = set(_parse_challenges(args.challenge)) | sweep_grid.challenges_of(grid)
     if wind is not None:
         ch.add("wind")
     if servo is not None:
@@ -44,7 +46,7 @@ def config_from_args(args):
     from tiltctl.vehicle.plant import CHALLENGES
     cfg = sweep.Config(level=args.level, controller=args.controller, net=args.net, model=args.model,
                  maneuver=args.maneuver, duration=args.duration, challenges=tuple(c for c in CHALLENGES if c in ch),
-                 wind=wind, servo_rate=servo, actuation_mode=args.actuation_mode)
+                 wind=wind, servo_rate=servo, actuation_mode=args.actuation_mode, grid=grid)
     sweep.validate(cfg)
     return cfg
 
@@ -64,13 +66,19 @@ def cmd_sweep(args) -> dict:
     seeds = _parse_seeds(args)
     label = (cfg.controller if cfg.controller == "smc" else
              f"{cfg.controller}-{cfg.net or (Path(cfg.model).name if cfg.model else 'lstm')}")
-    out = Path(args.out) if args.out else build_path("sweep", f"{label}-{cfg.level}.parquet")
+    out = Path(args.out) if args.out else build_path("sweep", f"{label}-{cfg.level}{'-grid' if cfg.grid else ''}.parquet")
     if out.suffix != ".parquet":
         raise ValueError(f"--out: expected a .parquet file name, found {str(out)!r}")
     res = sweep.run(cfg, seeds, out, plot_path=Path(args.plot) if args.plot else None, workers=args.workers,
               scheduler=args.scheduler, batch=args.batch, fresh=args.fresh, progress=progress)
     if not quiet:
         print(sweep.format_table(res, cfg))
+        if cfg.grid:
+            from tiltctl.app.sweep.grid import format_grid
+            g = res["grid"]
+            print(format_grid(g))
+            print(f"no divergence in {len(g['safe_cells'])} of {len(g['cells'])} cells; the paper's condition "
+                  f"(cells {g['paper_cells']}): {g['paper_diverged']} of {g['paper_runs']} diverged")
         print(f"results: {res['results_file']}  plot: {res['plot']}  ({res['runs_new']} new runs, "
               f"{res['runs_resumed']} resumed, {res['wall_s']:.1f} s)")
     return res
@@ -148,7 +156,13 @@ def register(sub) -> None:
     p = add_command(sub, "sweep", cmd_sweep, "a robustness campaign over seeds and challenge ranges",
             "Fly the challenged plant over N seeds (optionally drawing wind and servo rate from ranges) at MIL or "
             "SIL, on a local process pool or a Dask cluster (--scheduler tcp://...); results in a parquet file "
-            "that an interrupted sweep resumes from, a table and a plot.",
+            "that an interrupted sweep resumes from, a table and a plot.\n\n"
+            "With --grid, a robustness envelope instead: every cell of a grid over wind, servo rate and model "
+            "error is flown with the same --seeds, and the table and the map give each cell's divergence rate "
+            "and TT-MAE (median of the flights that did not diverge), the cells where nothing diverged and the "
+            "paper's single challenged condition (wind 0.05-0.10 of the weight, 150 deg/s, model error 1). "
+            "Example: tiltctl sweep --controller neural-smc --model build/models/pdp-lstm --seeds 4 "
+            "--grid wind=0:0.2:5,servo-rate=50,100,150,300,600,model-error=0,1,2",
             verdict="no verdict: a diverged flight is data (counted in the table, the JSON and the plot), "
                     "not a failure; the exit status is 0 unless the input is bad (2) or a run could not be "
                     "flown (3: a SIL library that cannot be built).")
@@ -173,7 +187,12 @@ def register(sub) -> None:
     p.add_argument("--servo-rate", metavar="LO:HI",
                    help="servo slew limit per run in deg/s, uniform in [LO, HI], drawn from the seed (e.g. 50:600; "
                         "turns the servo-rate challenge on; default 150)")
-    p.add_argument("--batch", type=int, metavar="N", help="runs per task (default 10 at mil, 2 at sil)")
+    p.add_argument("--grid", action="append", metavar="AXIS=VALUES",
+                   help="a grid sweep: AXIS=LO:HI:N (N values, ends included) or AXIS=V1,V2,...; axes wind "
+                        "(fraction of the weight), servo-rate (deg/s), model-error (multiple of the paper's "
+                        "parameter errors: 0 exact, 1 the paper's); several axes comma-separated or as repeated "
+                        "--grid; each cell flies every seed of --seeds; an axis turns its challenge on")
+    p.add_argument("--batch", type=int, metavar="N", help="runs per task (default 10 at mil, 50 for a grid, 2 at sil)")
     p.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: the number of cores)")
     p.add_argument("--scheduler", metavar="ADDR", help="a Dask scheduler (tcp://HOST:PORT) instead of the local pool")
     p.add_argument("--out", metavar="FILE", help="results parquet (default build/sweep/<controller>-<level>.parquet); "

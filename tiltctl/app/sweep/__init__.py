@@ -35,15 +35,22 @@ match; ``--fresh`` starts over). The summary (TT-MAE median, 95th percentile, wo
 rate) is printed as a table and drawn as a PNG (``--plot``; histogram, CDF and, for each range, TT-MAE
 against the drawn value).
 
+``--grid AXIS=VALUES,...``: a robustness envelope instead of random draws: every cell of a grid over
+wind, servo rate and model error flies every seed (tiltctl.app.sweep.grid); a run is then (cell,
+seed), the results carry the cell, the summary each cell's divergence rate and TT-MAE, and the plot is
+the map (grid_plot).
+
 ``--scaling``: instead of a campaign, measure the sweep's throughput with 1 and 2 workers and the
 per-run cost against flight duration (see ``scaling``).
 """
 from __future__ import annotations
 
 from tiltctl.app.sweep.campaign import run
+from tiltctl.app.sweep.grid import cells as grid_cells, paper_cells, parse_grid, summarise_grid
 from tiltctl.app.sweep.config import COLUMNS, LEVELS, TIMING_COLUMNS, Config, draw_values, parse_range, validate
 from tiltctl.app.sweep.results import format_table, read_results, summarise, write_results
 from tiltctl.app.sweep.scaling import scaling
 
-__all__ = ["COLUMNS", "LEVELS", "TIMING_COLUMNS", "Config", "draw_values", "format_table", "parse_range", "read_results", "run",
-           "scaling", "summarise", "validate", "write_results"]
+__all__ = ["COLUMNS", "LEVELS", "TIMING_COLUMNS", "Config", "draw_values", "format_table", "grid_cells", "paper_cells",
+           "parse_grid", "parse_range", "read_results", "run", "scaling", "summarise", "summarise_grid", "validate",
+           "write_results"]

@@ -7,8 +7,12 @@ from pathlib import Path
 from tiltctl.app.sweep.config import Config, base_spec, chunks
 from tiltctl.app.sweep.executors import make_executor
 from tiltctl.app.sweep.flights import run_batch
+from tiltctl.app.sweep.grid import cells as grid_cells, summarise_grid
+from tiltctl.app.sweep.grid_plot import plot_grid
 from tiltctl.app.sweep.plot import plot
 from tiltctl.app.sweep.config import CHECKPOINT_S
+
+GRID_BATCH = 50      # runs per MIL task of a grid: the batched simulation's cost per flight flattens there
 from tiltctl.app.sweep.results import read_results, summarise, write_results
 
 def run(cfg: Config, seeds, out: Path, *, plot_path: Path | None = None, workers: int | None = None,
@@ -37,10 +41,15 @@ def run(cfg: Config, seeds, out: Path, *, plot_path: Path | None = None, workers
         diff = sorted(k for k in set(meta) | set(old_meta) if meta.get(k) != old_meta.get(k))
         raise ValueError(f"--out: {out} holds a sweep with other settings ({', '.join(diff)}); "
                          "pass --fresh to overwrite it or choose another --out")
-    done = {r["seed"] for r in rows}
-    rows = [r for r in rows if r["seed"] in set(seeds)] + [r for r in rows if r["seed"] not in set(seeds)]
-    todo = [s for s in seeds if s not in done]
-    batch = batch or (10 if cfg.level == "mil" else 2)
+    # A run is (cell, seed): every grid cell flies every seed; a seed sweep has the one cell None.
+    keys = [(c, s) for c in range(len(grid_cells(cfg.grid))) for s in seeds] if cfg.grid else [(None, s) for s in seeds]
+    wanted = set(keys)
+
+    def key(r):
+        return (r.get("cell"), r["seed"])
+    done = {key(r) for r in rows}
+    todo = [k for k in keys if k not in done]
+    batch = batch or ((GRID_BATCH if cfg.grid else 10) if cfg.level == "mil" else 2)
     tasks = chunks(todo, batch)
     own = executor is None
     ex = executor
@@ -48,9 +57,10 @@ def run(cfg: Config, seeds, out: Path, *, plot_path: Path | None = None, workers
     completed = 0
     if tasks:
         ex = ex or make_executor(workers, scheduler)
-        bar = tqdm(total=len(seeds), initial=len(seeds) - len(todo), unit="run", desc="sweep",
+        bar = tqdm(total=len(keys), initial=len(keys) - len(todo), unit="run", desc="sweep",
                    disable=None if progress else True, mininterval=0.5)
-        futures = [ex.submit(run_batch, {**spec0, "seeds": c}) for c in tasks]
+        futures = [ex.submit(run_batch, {**spec0, "seeds": [s for _, s in c], "runs": [list(k) for k in c]})
+                   for c in tasks]
         last_write = time.perf_counter()
         interrupted = False
         try:
@@ -81,14 +91,21 @@ def run(cfg: Config, seeds, out: Path, *, plot_path: Path | None = None, workers
             ex.close(cancel=interrupted)
     elif not out.is_file() or fresh:
         write_results(out, rows, meta)
-    selected = [r for r in rows if r["seed"] in set(seeds)]
+    selected = [r for r in rows if key(r) in wanted]
     summ = summarise(selected)
     title = (f"{spec0['label']} at {cfg.level.upper()}, maneuver {cfg.maneuver}, {cfg.duration:g} s")
-    png = plot(selected, plot_path or out.with_suffix(".png"), title) if selected and make_plot else None
+    png = None
+    if cfg.grid:
+        summ["grid"] = summarise_grid(selected, cfg.grid)
+        if selected and make_plot:
+            png = plot_grid({spec0["label"]: summ["grid"]}, plot_path or out.with_suffix(".png"),
+                            f"{title}, {len(seeds)} seed(s) per cell")
+    elif selected and make_plot:
+        png = plot(selected, plot_path or out.with_suffix(".png"), title)
     wall = time.perf_counter() - t0
     summ.update({"results_file": str(out), "plot": None if png is None else str(png), "wall_s": wall,
-                 "runs_new": new_rows, "runs_resumed": len(seeds) - len(todo), "tasks": len(tasks),
-                 "complete": len(selected) == len(seeds), "level": cfg.level, "controller": spec0["label"],
+                 "runs_new": new_rows, "runs_resumed": len(keys) - len(todo), "tasks": len(tasks),
+                 "complete": len(selected) == len(keys), "level": cfg.level, "controller": spec0["label"],
                  "settings": meta,
                  "runs_per_s": new_rows / wall if new_rows else None,
                  "executor": ("dask " + scheduler) if scheduler else

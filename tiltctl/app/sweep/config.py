@@ -23,8 +23,8 @@ RANGES = {   # name -> (flag, unit, lower bound, upper bound)
     "wind": ("--wind", "fraction of the nominal weight", 0.0, 1.0),
     "servo_rate": ("--servo-rate", "deg/s", 1e-6, 1e5),
 }
-COLUMNS = ("seed", "level", "controller", "maneuver", "duration_s", "challenges", "wind_frac",
-           "servo_rate_dps", "tt_mae", "tt_mae_axes", "diverged", "t_diverge", "steps", "wall_s",
+COLUMNS = ("seed", "cell", "level", "controller", "maneuver", "duration_s", "challenges", "wind_frac",
+           "servo_rate_dps", "model_error", "tt_mae", "tt_mae_axes", "diverged", "t_diverge", "steps", "wall_s",
            "task_wall_s", "task_cpu_s", "task_runs", "worker")
 TIMING_COLUMNS = ("wall_s", "task_wall_s", "task_cpu_s", "worker")   # the only columns that differ between repeats
 
@@ -75,11 +75,14 @@ class Config:
     wind: tuple | None = None
     servo_rate: tuple | None = None
     actuation_mode: str = "bias"
+    grid: tuple | None = None        # ((axis, (values...)), ...): tiltctl.app.sweep.grid
 
     def key(self) -> dict:
         d = dataclasses.asdict(self)
         d["model_sha256"] = _model_hash(self)
         d.pop("model")
+        if d["grid"] is None:        # a seed sweep's settings as before grids existed: old files resume
+            d.pop("grid")
         return json.loads(json.dumps(d))
 
 
@@ -139,6 +142,15 @@ def validate(cfg: Config) -> None:
         if c not in CHALLENGES:
             raise ValueError(f"--challenge: unknown challenge {c!r}; expected a comma-separated list of "
                              f"{', '.join(CHALLENGES)} (or all, none)")
+    if cfg.grid is not None:
+        from tiltctl.app.sweep.grid import AXES
+        names = [name for name, _ in cfg.grid]
+        for flag, name, rng in (("--wind", "wind", cfg.wind), ("--servo-rate", "servo-rate", cfg.servo_rate)):
+            if rng is not None and name in names:
+                raise ValueError(f"--grid: the axis {name} and {flag} both set it; give one of them")
+        off = [name for name in names if AXES[name][4] not in cfg.challenges]
+        if off:
+            raise ValueError(f"--grid: the axis {off[0]} needs its challenge {AXES[off[0]][4]!r} on")
 
 
 def materialise(kind: str, files: dict) -> Path:
@@ -169,7 +181,8 @@ def base_spec(cfg: Config) -> dict:
     validate(cfg)
     spec = {"level": cfg.level, "controller": cfg.controller, "net": cfg.net, "maneuver": int(cfg.maneuver),
             "duration": float(cfg.duration), "challenges": list(cfg.challenges), "wind": cfg.wind,
-            "servo_rate": cfg.servo_rate, "actuation_mode": cfg.actuation_mode}
+            "servo_rate": cfg.servo_rate, "actuation_mode": cfg.actuation_mode,
+            "grid": None if cfg.grid is None else [[name, list(v)] for name, v in cfg.grid]}
     spec["label"] = cfg.controller if cfg.controller == "smc" else f"{cfg.controller}-{cfg.net or 'lstm'}"
     if cfg.controller != "smc":
         spec["model_files"] = _model_files(cfg)

@@ -12,12 +12,14 @@ import numpy as np
 
 from tiltctl.app.sweep.config import DT, draw_values, materialise
 
-def sweep_plant(challenges, seeds, wind_frac=None, servo_rate_dps=None):
-    """The true plant for a batch of seeds with per-flight wind magnitude and servo rate.
+def sweep_plant(challenges, seeds, wind_frac=None, servo_rate_dps=None, model_error=None):
+    """The true plant for a batch of seeds with per-flight wind magnitude, servo rate and model error.
 
-    wind_frac[i] / servo_rate_dps[i] (None: the plant's own value) override the draw of flight i:
-    the wind keeps its seeded direction and gets the magnitude wind_frac * m g; the servo rate goes
-    into flight i's row of the plant's step configuration."""
+    wind_frac[i] / servo_rate_dps[i] / model_error[i] (None: the plant's own value) override the draw
+    of flight i: the wind keeps its seeded direction and gets the magnitude wind_frac * m g; the servo
+    rate goes into flight i's row of the plant's step configuration; the model error s scales the
+    paper's parameter errors (flight i's parameters nominal + s (challenged - nominal); needs the
+    params challenge on, whose plant is the s = 1 one)."""
     from tiltctl.vehicle.plant import Plant
     plant = Plant(challenges, seeds)
     if wind_frac is not None:
@@ -34,6 +36,14 @@ def sweep_plant(challenges, seeds, wind_frac=None, servo_rate_dps=None):
         for i, v in enumerate(servo_rate_dps):
             if v is not None:
                 plant.cfg[i, 3] = math.radians(v)
+    if model_error is not None and any(v is not None for v in model_error):
+        if not challenges.params:
+            raise ValueError("model_error: needs the params challenge on")
+        nominal, full = plant.nominal.vector(), plant.params.vector()
+        params = plant._step.args[2]            # (B, NP): one parameter row per flight
+        for i, s in enumerate(model_error):
+            if s is not None:
+                params[i] = nominal + float(s) * (full - nominal)
     return plant
 
 
@@ -71,9 +81,10 @@ def _challenges(spec: dict):
 def _row(spec: dict, seed: int, values: dict, m: dict, wall: float, task_wall: float, n: int,
          task_cpu: float) -> dict:
     ch = spec["challenges"]
-    return {"seed": int(seed), "level": spec["level"], "controller": spec["label"], "maneuver": spec["maneuver"],
-            "duration_s": float(spec["duration"]), "challenges": ",".join(ch),
+    return {"seed": int(seed), "cell": values.get("cell"), "level": spec["level"], "controller": spec["label"],
+            "maneuver": spec["maneuver"], "duration_s": float(spec["duration"]), "challenges": ",".join(ch),
             "wind_frac": values["wind_frac"], "servo_rate_dps": values["servo_rate_dps"],
+            "model_error": values["model_error"],
             "tt_mae": float(m["tt_mae"]), "tt_mae_axes": [float(v) for v in m["tt_mae_axes"]],
             "diverged": bool(m["diverged"]), "t_diverge": None if m["t_diverge"] is None else float(m["t_diverge"]),
             "steps": int(m["steps"]), "wall_s": float(wall), "task_wall_s": float(task_wall), "task_cpu_s": float(task_cpu),
@@ -81,12 +92,19 @@ def _row(spec: dict, seed: int, values: dict, m: dict, wall: float, task_wall: f
             "worker": f"{socket.gethostname()}:{os.getpid()}"}
 
 
-def _values(spec: dict, seeds) -> list[dict]:
+def _values(spec: dict, runs) -> list[dict]:
+    """Per run (cell, seed): the challenge values it flies (a grid cell's, or drawn from the seed)."""
     from tiltctl.vehicle.plant import Draw
+    from tiltctl.app.sweep.grid import cells
+    grid_cells = cells(spec["grid"]) if spec.get("grid") else None
+    ch = spec["challenges"]
     out = []
-    for s in seeds:
-        v = draw_values(s, spec.get("wind"), spec.get("servo_rate"))
-        ch = spec["challenges"]
+    for cell, s in runs:
+        if grid_cells is not None and cell is not None:
+            v = {"wind_frac": None, "servo_rate_dps": None, **grid_cells[cell]}
+        else:
+            v = draw_values(s, spec.get("wind"), spec.get("servo_rate"))
+        v["cell"] = cell
         if "wind" not in ch:
             v["wind_frac"] = 0.0
         elif v["wind_frac"] is None:
@@ -97,24 +115,37 @@ def _values(spec: dict, seeds) -> list[dict]:
             v["servo_rate_dps"] = 150.0
         if "servo-rate" not in ch:
             v["servo_rate_dps"] = None
+        v["model_error"] = (v.get("model_error", 1.0) if "params" in ch else 0.0)
         out.append(v)
     return out
 
 
+def runs_of(spec: dict) -> list[tuple]:
+    """The task's runs as (cell, seed): spec["runs"] for a grid, spec["seeds"] (cell None) otherwise."""
+    if spec.get("runs") is not None:
+        return [(None if c is None else int(c), int(s)) for c, s in spec["runs"]]
+    return [(None, int(s)) for s in spec["seeds"]]
+
+
 def run_batch(spec: dict) -> list[dict]:
-    """One task: the runs of spec["seeds"] -> one row per seed. The function both executors call."""
+    """One task: the runs of spec["seeds"] (or a grid's spec["runs"]) -> one row per run. The function
+    both executors call."""
     from tiltctl.vehicle import sim, trajectory
     t0, c0 = time.perf_counter(), time.process_time()
-    seeds = [int(s) for s in spec["seeds"]]
+    runs = runs_of(spec)
+    seeds = [s for _, s in runs]
     traj = trajectory.maneuver(spec["maneuver"])
     ch = _challenges(spec)
-    vals = _values(spec, seeds)
-    wind = [v["wind_frac"] for v in vals] if spec.get("wind") else None
-    servo = [v["servo_rate_dps"] for v in vals] if spec.get("servo_rate") else None
+    vals = _values(spec, runs)
+    grid = spec.get("grid") or []
+    axes = {name for name, _ in grid}
+    wind = [v["wind_frac"] for v in vals] if spec.get("wind") or "wind" in axes else None
+    servo = [v["servo_rate_dps"] for v in vals] if spec.get("servo_rate") or "servo-rate" in axes else None
+    merr = [v["model_error"] for v in vals] if "model-error" in axes else None
     rows = []
     if spec["level"] == "mil":
         ctrl = _controller(spec)
-        plant = sweep_plant(ch, seeds, wind, servo)
+        plant = sweep_plant(ch, seeds, wind, servo, merr)
         res, wall = sim.simulate(ctrl, [traj] * len(seeds), seeds, spec["duration"], ch, plant=plant,
                                  log_every=10 ** 9)
         task_wall, task_cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -131,7 +162,8 @@ def run_batch(spec: dict) -> list[dict]:
     for i, s in enumerate(seeds):
         t1 = time.perf_counter()
         link = PlantLink(traj, ch, s, DT)
-        link.plant = sweep_plant(ch, [s], None if wind is None else [wind[i]], None if servo is None else [servo[i]])
+        link.plant = sweep_plant(ch, [s], None if wind is None else [wind[i]], None if servo is None else [servo[i]],
+                                 None if merr is None else [merr[i]])
         link.plant.reset()
         link.states = [link.plant.x[0].copy()]
         with np.errstate(all="ignore"):   # a diverged flight is flown on (and frozen in the metrics)

@@ -11,15 +11,16 @@ from tiltctl.common.fileio import replacing
 
 def _table(rows: list[dict], meta: dict):
     import pyarrow as pa
-    schema = pa.schema([("seed", pa.int64()), ("level", pa.string()), ("controller", pa.string()),
+    schema = pa.schema([("seed", pa.int64()), ("cell", pa.int64()), ("level", pa.string()), ("controller", pa.string()),
                         ("maneuver", pa.int64()), ("duration_s", pa.float64()), ("challenges", pa.string()),
-                        ("wind_frac", pa.float64()), ("servo_rate_dps", pa.float64()), ("tt_mae", pa.float64()),
+                        ("wind_frac", pa.float64()), ("servo_rate_dps", pa.float64()), ("model_error", pa.float64()),
+                        ("tt_mae", pa.float64()),
                         ("tt_mae_axes", pa.list_(pa.float64())), ("diverged", pa.bool_()),
                         ("t_diverge", pa.float64()), ("steps", pa.int64()), ("wall_s", pa.float64()),
                         ("task_wall_s", pa.float64()), ("task_cpu_s", pa.float64()), ("task_runs", pa.int64()),
                         ("worker", pa.string())],
                        metadata={b"tiltctl.sweep": json.dumps(meta, sort_keys=True).encode()})
-    rows = sorted(rows, key=lambda r: r["seed"])
+    rows = sorted(rows, key=lambda r: (-1 if r.get("cell") is None else r["cell"], r["seed"]))
     return pa.Table.from_pylist([{c: r.get(c) for c in COLUMNS} for r in rows], schema=schema)
 
 
