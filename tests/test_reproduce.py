@@ -8,12 +8,13 @@ import pytest
 
 from tiltctl.app import report
 from tiltctl.app.hil_run import SIL_BETA_ABS_MAX, SIL_TT_MAE_REL_MAX, SIL_W_REL_MAX
-from tiltctl.app.reproduce import STAGES
+from tiltctl.app.reproduce import STAGE_NAMES
 from tiltctl.app.report import reached
 
 SECTIONS = ("Model in the loop", "Data set", "Plant dynamics predictors", "Neural SMC", "The negative result",
-            "Training from flight logs", "Beyond the paper's trajectories", "The learned model as a simulator",
-            "Generated C in the loop")
+            "Training from flight logs", "Beyond the paper's trajectories", "Robustness envelope",
+            "Divergence rate against training samples", "The learned model as a simulator",
+            "Generated C in the loop", "Where the time goes")
 
 
 @pytest.fixture(scope="module")
@@ -29,12 +30,12 @@ def test_every_stage_runs_and_the_report_has_every_section(quick_run):
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     doc = json.loads(proc.stdout.strip().splitlines()[-1])
     assert doc["failed"] == [] and doc["failed_checks"] == [] and doc["exit_status"] == 0
-    assert doc["stages"] == [s.__name__ for s in STAGES]
+    assert doc["stages"] == STAGE_NAMES
     report = (out / "report.md").read_text()
     assert "FAILED" not in report
     for title in SECTIONS:
         assert f"## {title}" in report, title
-    assert report.count("*Stage wall time:") == len(STAGES)
+    assert report.count("*Stage time:") == len(STAGE_NAMES)
     for png in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report):     # every figure the report shows exists
         assert (out / png).stat().st_size > 5_000, png
 

@@ -122,3 +122,29 @@ def latency_figure(latency_s, miss, period_s: float, path, title: str = "") -> P
     fig.suptitle(title)
     fig.tight_layout()
     return _save(fig, path)
+
+
+def samples_figure(points: list[dict], path, budget: int = 10_000) -> Path:
+    """Divergence rate (random envelope trajectories, nominal and challenged) against the number of
+    training samples of the envelope design, per PDP, with the exact SMC's and the paper's budget."""
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(10, 3.8))
+    xs = [p["samples"] for p in points]
+    for name in points[0]["models"]:
+        ax.plot(xs, [100 * p["models"][name]["rate"] for p in points], "o-", label=name)
+        tt = [p["models"][name]["median_tt_mae"].get("challenged") for p in points]
+        ax2.plot(xs, [np.nan if v is None else v for v in tt], "o-", label=name)
+    ax.plot(xs, [100 * p["smc_diverged"] / p["smc_flights"] for p in points], "k--", label="exact SMC")
+    for a in (ax, ax2):
+        a.axvline(budget, color="r", ls=":", lw=1.2, label=f"paper's budget ({budget:,} samples)")
+        a.set_xscale("log")
+        a.set_xlabel("training samples (envelope design, 200 per flight)")
+        a.grid(alpha=0.3)
+    ax.set_ylabel("flights diverged (%)")
+    ax2.set_ylabel("median TT-MAE, challenged (incl. diverged)")
+    ax2.set_yscale("log")
+    ax.legend(fontsize=7)
+    p0 = points[0]
+    fig.suptitle(f"{p0['n']} random envelope trajectories x nominal and challenged plant, {p0['duration_s']:g} s each",
+                 fontsize=9)
+    fig.tight_layout()
+    return _save(fig, path)

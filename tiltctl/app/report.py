@@ -137,20 +137,23 @@ def render_neural_smc(d: dict) -> tuple[str, str]:
         paper = PAPER_SMC.get(name.split()[0].lower(), (None, None, None))
         verdict = ("-" if paper[0] is None else
                    f"{reached(base['tt_mae'], paper[0])} / {reached(ch[0]['tt_mae'], paper[1])}")
+        us = c.get("us_per_step")
         rows.append([name, paper[0], base["tt_mae"], paper[1], ch[0]["tt_mae"],
                      float(np.median(tt)) if len(ch) > 1 else None, float(tt.max()) if len(ch) > 1 else None,
-                     f"{len(c['diverged_seeds'])}/{len(ch)}", verdict, paper[2], c["baseline_wall_s"],
-                     1e6 * c["baseline_wall_s"] / base["steps"]])
+                     f"{len(c['diverged_seeds'])}/{len(ch)}", verdict, paper[2],
+                     None if us is None else us * base["steps"] / 1e6, us])
     f1, f2 = d["figures"]
     md = (f"Test trajectory (maneuver 5), {d['duration_s']:g} s at 1 kHz. Baseline: the exact plant. Challenged: "
           f"all four challenges; seed 1 as the paper's single run, and seeds {seeds[0]}-{seeds[-1]} for the spread. "
-          "*Run time*: wall-clock seconds of the baseline flight in this process (plant RK4 + controller + "
-          "logging, one flight, `tiltctl simulate` equivalent) and the cost per control step; the paper's "
-          "run time is for its own (unstated) simulation set-up, so only the MLP/LSTM ratio is comparable.\n\n"
+          "The baseline and challenged flights of a controller fly in one batch; *run time*: the cost per "
+          f"control step of a single baseline flight of {d['controllers']['exact SMC'].get('timing_flight_s', 0):g} s "
+          "in its process (plant RK4 + controller, `tiltctl simulate` equivalent), and that cost times the "
+          "flight's steps; the paper's run time is for its own (unstated) simulation set-up, so only the "
+          "MLP/LSTM ratio is comparable.\n\n"
           + table(["controller", "paper baseline TT-MAE", "ours baseline", "paper challenged", "ours challenged seed 1",
                    f"ours challenged median ({len(seeds)} seeds)", "ours worst", "diverged",
                    "paper TT-MAE (baseline / challenged s1)", "paper run time s",
-                   "our run time s", "us per step"], rows)
+                   "our run time s (us per step x steps)", "us per step"], rows)
           + f"\n\n![baseline]({f1})\n\n![challenged]({f2})\n")
     return "Neural SMC (paper Table 'Comparison of performance and computation cost')", md
 
@@ -226,6 +229,61 @@ def render_envelope(d: dict) -> tuple[str, str]:
           "the paper's tables above.\n\n" + format_table(d["table"]) + "\n\nA learned controller that diverges "
           "where the exact SMC flies through: " + ("; ".join(d["verdict"]["failed"]) or "none") + ".")
     return "Beyond the paper's trajectories", md
+
+
+def render_robustness(d: dict) -> tuple[str, str]:
+    from tiltctl.app.sweep.grid import AXES, format_grid
+    first = next(iter(d["controllers"].values()))["grid"]
+    axes = "; ".join(f"{name} {', '.join(f'{v:g}' for v in vals)}" for name, vals in first["axes"])
+    rows, detail = [], []
+    for name, c in d["controllers"].items():
+        g = c["grid"]
+        safe = [x for x in g["cells"] if x["diverged"] == 0]
+        rows.append([name, len(g["cells"]), f"{len(safe)} / {len(g['cells'])}", f"{c['diverged']} / {c['runs']}",
+                     f"{g['paper_diverged']} / {g['paper_runs']}",
+                     ", ".join(_edge(g, m) for m in sorted({x.get("model_error", 1.0) for x in g["cells"]}))])
+        detail.append(f"<details><summary>{name}: every cell</summary>\n\n{format_grid(g)}\n\n</details>\n")
+    md = ("`tiltctl sweep --grid` (tiltctl/app/sweep/grid.py): the exact SMC and the envelope-trained PDPs on the "
+          f"test trajectory (maneuver 5), {d['duration_s']:g} s, all challenges, every cell flown with seeds "
+          f"{d['seeds'][0]}-{d['seeds'][-1]} (the seed draws the actuation errors and the wind's direction; the "
+          f"cell fixes the rest). Grid: {axes}. *Model error* multiplies the paper's parameter errors (m +5 %, "
+          "J +20 %, kf and km -10 %, CG offset 0.06 m; 0 = exact model, 1 = the paper's): the third axis, because "
+          "the switching gain has to dominate the model error on top of the disturbance, and a PDP's own error "
+          "adds to it. The paper flies one condition (wind 5-10 % of the weight, 150 deg/s, model error 1): the "
+          "cells nearest to it are its column below and the dashed cells of the map. TT-MAE per cell is the "
+          "median over the flights that did not diverge.\n\n"
+          + table(["controller", "cells", "cells with no divergence", "flights diverged", "paper's condition diverged",
+                   "no-divergence region (per model error: servo rates with no divergence up to the largest wind)"],
+                  rows)
+          + f"\n\n![robustness map]({d['figure']})\n\n" + "\n".join(detail))
+    return "Robustness envelope: wind x servo rate x model error", md
+
+
+def _edge(g: dict, m: float) -> str:
+    """For model error m: the servo rates at which no wind level of the grid diverged."""
+    cells = [c for c in g["cells"] if c.get("model_error", 1.0) == m and c.get("servo_rate_dps") is not None]
+    ok = sorted({c["servo_rate_dps"] for c in cells
+                 if all(x["diverged"] == 0 for x in cells if x["servo_rate_dps"] == c["servo_rate_dps"])})
+    return f"model error {m:g}: " + ("none" if not ok else ", ".join(f"{v:g}" for v in ok) + " deg/s")
+
+
+def render_samples(d: dict) -> tuple[str, str]:
+    pts = d["points"]
+    names = list(pts[0]["models"])
+    rows = [[f"{p['samples']:,}" + (" (the paper's budget)" if p["samples"] == d["budget"] else ""),
+             *[f"{p['models'][n]['diverged']} / {p['models'][n]['flights']}" for n in names],
+             *[p["models"][n]["median_tt_mae"].get("challenged") for n in names],
+             f"{p['smc_diverged']} / {p['smc_flights']}"] for p in pts]
+    p0 = pts[0]
+    md = ("The envelope data design (`tiltctl collect`: random envelope trajectories of 20 s at 10 Hz, every other "
+          "one challenged) with fewer flights, a PDP pair trained on each, flown by `tiltctl evaluate` on "
+          f"{p0['n']} random envelope trajectories ({p0['duration_s']:g} s, nominal and challenged plant; other "
+          "draws than the training flights'). The largest point is the default design and its models are the "
+          "envelope section's.\n\n"
+          + table(["training samples", *[f"{n} diverged" for n in names],
+                   *[f"{n} median TT-MAE (challenged)" for n in names], "exact SMC diverged"], rows)
+          + f"\n\n![divergence rate vs samples]({d['figure']})\n")
+    return "Divergence rate against training samples", md
 
 
 LEVELS = {"sil": "SIL (in-process)", "host": "PIL-host (pty)", "m4f": "PIL-M4F (QEMU)"}
@@ -307,7 +365,8 @@ def _budget_boards(budgets: dict) -> str:
 
 RENDER = {"mil": render_mil, "data": render_data, "train_pdp": render_train_pdp, "neural_smc": render_neural_smc,
           "direct": render_direct, "flight_logs": render_flight_logs, "learned_plant": render_learned_plant,
-          "codegen_hil": render_codegen_hil, "envelope": render_envelope}
+          "codegen_hil": render_codegen_hil, "envelope": render_envelope, "robustness": render_robustness,
+          "samples": render_samples}
 
 
 def _verdicts(results: dict) -> str:
@@ -329,6 +388,32 @@ def _verdicts(results: dict) -> str:
     return head + "\n\n" + table(["stage", "check", "holds", "detail"], rows)
 
 
+def _timing(results: dict) -> str:
+    """Where the time went: each part's start and wall time (the parts run on every core)."""
+    meta = results.get("_meta", {})
+    rows = []
+    for stage, d in results.items():
+        if stage.startswith("_"):
+            continue
+        for part, t in (d.get("parts") or {}).items():
+            rows.append([stage, part, round(t["start_s"]), round(t["wall_s"]), round(t["start_s"] + t["wall_s"]),
+                         round(t.get("cpu_s", 0))])
+    if not rows:
+        return ""
+    rows.sort(key=lambda r: r[2])
+    busy = sum(r[3] for r in rows)
+    est = meta.get("idle_estimate_s") or {}
+    idle = (f" The parts took {meta['cpu_s']:.0f} CPU s (their processes and children); at those CPU seconds "
+            f"the same schedule takes {est['1']:.0f} s on one idle core and {est['2']:.0f} s on two "
+            "(tiltctl/app/schedule.py makespan: an estimate that a loaded machine does not stretch)."
+            if "cpu_s" in meta else "")
+    return ("## Where the time goes\n\n"
+            f"{len(rows)} parts on {meta.get('workers', '?')} worker process(es): {busy} s of part time in "
+            f"{meta.get('wall_s', 0):.0f} s of wall time (a loaded machine stretches both).{idle}\n\n"
+            "<details><summary>every part</summary>\n\n"
+            + table(["stage", "part", "start s", "wall s", "end s", "CPU s"], rows) + "\n\n</details>\n")
+
+
 def render(results: dict) -> str:
     meta = results.get("_meta", {})
     md = [f"# tiltctl reproduce{' (quick)' if meta.get('quick') else ''}\n",
@@ -336,6 +421,7 @@ def render(results: dict) -> str:
           f"measured by this run ({'total' if meta.get('done') else 'so far'} {meta.get('wall_s', 0):.0f} s"
           f"{'' if meta.get('done', True) else ', still running'}); the paper's are quoted from its tables.\n",
           "## Verdicts\n\n" + _verdicts(results) + "\n"]
+    md.append(_timing(results))
     for stage, d in results.items():
         if stage.startswith("_"):
             continue
@@ -344,5 +430,7 @@ def render(results: dict) -> str:
         else:
             fn = RENDER[stage]
             title, body = fn(d, results) if stage == "flight_logs" else fn(d)
-        md.append(f"## {title}\n\n{body}\n\n*Stage wall time: {d.get('stage_wall_s', 0):.0f} s.*\n")
+        busy = d.get("stage_busy_s", d.get("stage_wall_s", 0))
+        md.append(f"## {title}\n\n{body}\n\n*Stage time: {busy:.0f} s in its parts, "
+                  f"{d.get('stage_wall_s', 0):.0f} s from its first part's start to its end.*\n")
     return "\n".join(md)

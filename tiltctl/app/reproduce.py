@@ -1,10 +1,17 @@
 """``tiltctl reproduce``: the whole pipeline on its defaults, one Markdown report.
 
-Each stage is a function ``stage(ctx) -> dict``: the figures it measured (JSON-able), the figure
-files it drew, and its ``checks`` ({name, ok, detail}). The report is rendered from those results
-alone (tiltctl/report.py), so every number in it is this run's; results.json holds the same data.
-A stage that raises is reported as failed with its error; the job's exit status is 1 when a stage
+Each stage is a set of parts (tiltctl/app/schedule.py): a part is a function ``part(ctx, ...) ->
+dict`` run in a worker process, as soon as what it needs has finished, on every core (``--workers``,
+default the number of cores); parts exchange models and data sets through the run's folder. A
+stage's merge gathers its parts' figures into the stage's result: the figures it measured
+(JSON-able), the figure files it drew, and its ``checks`` ({name, ok, detail}). The report is
+rendered from those results alone (tiltctl/report.py), so every number in it is this run's;
+results.json holds the same data, with each part's wall time. A stage that raises is reported as
+failed with its error (the stages that need it are not run); the job's exit status is 1 when a stage
 failed or a check did not hold, and the report's section "Verdicts" lists every check.
+
+Flights of one controller that differ only in the plant (baseline and challenged, several seeds) fly
+in one batch (tiltctl.app.sweep.flights.mixed_plant): the same numbers, a fraction of the time.
 """
 from __future__ import annotations
 
@@ -12,17 +19,18 @@ import dataclasses
 import json
 import os
 import time
-import traceback
 from pathlib import Path
 
 import numpy as np
 
 from tiltctl.app import plots, report
+from tiltctl.app.schedule import Part, Stage, run_stages
 from tiltctl.vehicle import sim, trajectory
 from tiltctl.vehicle.plant import Challenges
 from tiltctl.control.smc import SMC
 
 N_SEEDS = 20
+TIMING_S = 10.0      # the single flight that gives the run time per step (the batched ones cannot)
 
 
 @dataclasses.dataclass
@@ -31,12 +39,16 @@ class Context:
     quick: bool
     progress: bool
     results: dict = dataclasses.field(default_factory=dict)
-    shared: dict = dataclasses.field(default_factory=dict)     # objects passed between stages
+    shared: dict = dataclasses.field(default_factory=dict)     # objects cached within one process
 
     @property
     def duration(self) -> float:
         """Flight time of the evaluation flights (the paper does not state it)."""
         return 10.0 if self.quick else 100.0
+
+
+def make_context(out: str, quick: bool, progress: bool) -> Context:
+    return Context(Path(out), quick, progress)
 
 
 def check(name: str, ok: bool, detail: str = "", applies: bool = True) -> dict:
@@ -45,24 +57,35 @@ def check(name: str, ok: bool, detail: str = "", applies: bool = True) -> dict:
     return {"name": name, "ok": bool(ok) or not applies, "applies": applies, "detail": detail}
 
 
-def _summary(r) -> dict:
-    return r.summary()
+def paper_dataset(ctx: Context):
+    """The paper's data set of stage 'data', read back from the run's folder (once per process)."""
+    if "dataset" not in ctx.shared:
+        from tiltctl.learning import dataset
+        ctx.shared["dataset"] = dataset.load(ctx.out / "data")
+    return ctx.shared["dataset"]
 
 
-def stage_mil(ctx: Context) -> dict:
-    """The exact-model SMC on the paper's five maneuvers, nominal plant and challenged plant."""
+def fly_mixed(ctrl, trajs, flights, duration, log_every=20):
+    """flights: [(challenged, seed)], one per trajectory, flown in one batch (mixed_plant)."""
+    from tiltctl.app.sweep.flights import mixed_plant
+    on = [bool(c) for c, _ in flights]
+    seeds = [int(s) for _, s in flights]
+    res, wall = sim.simulate(ctrl, list(trajs), seeds, duration, Challenges.parse(None, all_on=True),
+                             plant=mixed_plant(on, seeds), log_every=log_every)
+    names = Challenges.parse(None, all_on=True).names
+    for r, c in zip(res, on):
+        r.challenges = names if c else []
+    return res, wall
+
+
+def part_mil(ctx: Context) -> dict:
+    """The exact-model SMC on the paper's five maneuvers, nominal plant and challenged plant (seed 1)."""
     trajs = [trajectory.maneuver(m) for m in range(1, 6)]
-    runs = {}
-    for label, ch in (("nominal", Challenges()), ("challenged", Challenges.parse(None, all_on=True))):
-        res, wall = sim.simulate(SMC(), trajs, [1] * 5, ctx.duration, ch, log_every=20, progress=ctx.progress)
-        runs[label] = (res, wall)
-    fig = plots.flight_figure([runs["nominal"][0][4].log, runs["challenged"][0][4].log],
-                              ["nominal plant", "challenged plant (seed 1)"], ctx.out / "mil_smc_m5.png",
-                              "Exact-model SMC on the test trajectory (maneuver 5)")
-    data = {label: [_summary(r) for r in res] for label, (res, _) in runs.items()}
-    data["wall_s"] = {label: wall for label, (_, wall) in runs.items()}
-    data["duration_s"] = ctx.duration
-    data["figure"] = fig.name
+    res, wall = fly_mixed(SMC(), trajs * 2, [(False, 1)] * 5 + [(True, 1)] * 5, ctx.duration)
+    fig = plots.flight_figure([res[4].log, res[9].log], ["nominal plant", "challenged plant (seed 1)"],
+                              ctx.out / "mil_smc_m5.png", "Exact-model SMC on the test trajectory (maneuver 5)")
+    data = {"nominal": [r.summary() for r in res[:5]], "challenged": [r.summary() for r in res[5:]],
+            "wall_s": {"batch of 10": wall}, "duration_s": ctx.duration, "figure": fig.name}
     diverged = [f"{label} maneuver {i + 1}" for label in ("nominal", "challenged")
                 for i, r in enumerate(data[label]) if r["diverged"]]
     data["checks"] = [check("exact SMC: no divergence on maneuvers 1-5, nominal and challenged", not diverged,
@@ -70,13 +93,12 @@ def stage_mil(ctx: Context) -> dict:
     return data
 
 
-def stage_data(ctx: Context) -> dict:
+def part_data(ctx: Context) -> dict:
     """The paper's data set: maneuvers 1-5 flown by the exact-model SMC, logged at 10 Hz."""
     from tiltctl.learning import dataset
     dur = 20.0 if ctx.quick else 200.0
-    ds = dataset.collect(SMC(), duration=dur, progress=ctx.progress)
+    ds = dataset.collect(SMC(), duration=dur, progress=False)
     dataset.save(ds, ctx.out / "data")
-    ctx.shared["dataset"] = ds
     data = {k: v for k, v in ds.meta.items() if k != "fields"}
     data["duration_s"] = dur
     data["checks"] = []
@@ -100,55 +122,65 @@ def input_coverage(ds) -> dict:
     return out
 
 
-def stage_train_pdp(ctx: Context) -> dict:
-    """Both PDPs (MLP and LSTM) trained on the exact labels; the MAE table beside the paper's."""
+def part_train_pdp(ctx: Context, arch: str) -> dict:
+    """One PDP (MLP or LSTM) trained on the exact labels of the paper's data set."""
     from tiltctl.learning import training
-    ds = ctx.shared["dataset"]
-    data = {}
-    for arch in ("mlp", "lstm"):
-        data[arch] = training.train_pdp(arch, ds, ctx.out / "models" / f"pdp-{arch}", progress=ctx.progress,
-                                        quick=ctx.quick)
-    data["input_coverage"] = input_coverage(ds)
-    data["quick"] = ctx.quick
-    data["checks"] = []
-    return data
+    return training.train_pdp(arch, paper_dataset(ctx), ctx.out / "models" / f"pdp-{arch}", progress=False,
+                              quick=ctx.quick)
 
 
-def _flights(ctrl, challenges, seeds, duration, ctx, log_every=20):
-    trajs = [trajectory.maneuver(5)] * len(seeds)
-    return sim.simulate(ctrl, trajs, seeds, duration, challenges, log_every=log_every, progress=ctx.progress)
+def merge_train_pdp(ctx: Context, parts: dict) -> dict:
+    """Both PDPs' MAE table beside the paper's."""
+    return {**parts, "input_coverage": input_coverage(paper_dataset(ctx)), "quick": ctx.quick, "checks": []}
 
 
-def stage_neural_smc(ctx: Context) -> dict:
-    """Neural SMC on the test trajectory: baseline (exact plant) and challenged, both PDPs."""
+NEURAL_SMC = {"exact SMC": None, "MLP PDP": "pdp-mlp", "LSTM PDP": "pdp-lstm"}
+
+
+def _make(ctx: Context, model: str | None):
     from tiltctl.app import controllers
-    data = {"controllers": {}}
-    challenged = Challenges.parse(None, all_on=True)
-    seeds = list(range(1, (4 if ctx.quick else N_SEEDS) + 1))
-    base_logs, ch_logs, labels = [], [], []
-    checks = []
-    for name, mk in (("exact SMC", lambda: SMC()),
-                     ("MLP PDP", lambda: controllers.make("neural-smc", "mlp", ctx.out / "models" / "pdp-mlp")),
-                     ("LSTM PDP", lambda: controllers.make("neural-smc", "lstm", ctx.out / "models" / "pdp-lstm"))):
-        base, wall = _flights(mk(), Challenges(), [1], ctx.duration, ctx)
-        # The spread over seeds is for the PDP controllers; the exact-model SMC flies seed 1 only.
-        ch, wall_ch = _flights(mk(), challenged, seeds if "PDP" in name else [1], ctx.duration, ctx)
-        div = [r.seed for r in ch if r.diverged]
-        data["controllers"][name] = {"baseline": base[0].summary(), "challenged": [r.summary() for r in ch],
-                                     "baseline_wall_s": wall, "challenged_wall_s": wall_ch, "diverged_seeds": div}
-        base_logs.append(base[0].log)
-        ch_logs.append(ch[0].log)
-        labels.append(name)
-        flown = [base[0]] + ch
-        bad = [("baseline" if i == 0 else f"challenged seed {r.seed}") for i, r in enumerate(flown) if r.diverged]
-        over = f"seeds {seeds[0]}-{seeds[-1]}" if "PDP" in name else f"seed {seeds[0]}"
+    if model is None:
+        return SMC()
+    return controllers.make("neural-smc", "lstm" if "lstm" in model else "mlp", ctx.out / "models" / model)
+
+
+def part_neural_smc(ctx: Context, name: str) -> dict:
+    """One controller on the test trajectory: the baseline (exact plant) and the challenged seeds in
+    one batch, and a single flight of TIMING_S s for its run time per step."""
+    seeds = list(range(1, (4 if ctx.quick else N_SEEDS) + 1)) if NEURAL_SMC[name] else [1]
+    ctrl = _make(ctx, NEURAL_SMC[name])
+    m5 = trajectory.maneuver(5)
+    res, wall = fly_mixed(ctrl, [m5] * (1 + len(seeds)), [(False, 1)] + [(True, s) for s in seeds], ctx.duration)
+    timing, t_wall = sim.simulate(ctrl, [m5], [1], min(TIMING_S, ctx.duration), log_every=10 ** 9)
+    base, ch = res[0], res[1:]
+    return {"baseline": base.summary(), "challenged": [r.summary() for r in ch], "batch_wall_s": wall,
+            "timing_flight_s": min(TIMING_S, ctx.duration), "timing_wall_s": t_wall, "timing_steps": timing[0].steps,
+            "us_per_step": 1e6 * t_wall / timing[0].steps,
+            "diverged_seeds": [r.seed for r in ch if r.diverged], "seeds": seeds,
+            "_logs": (base.log, ch[0].log)}
+
+
+def merge_neural_smc(ctx: Context, parts: dict) -> dict:
+    """Neural SMC on the test trajectory: the table, the two figures and the checks."""
+    data, checks, base_logs, ch_logs = {"controllers": {}}, [], [], []
+    seeds = parts["MLP PDP"]["seeds"]
+    for name in NEURAL_SMC:
+        c = dict(parts[name])
+        b_log, c_log = c.pop("_logs")
+        base_logs.append(b_log)
+        ch_logs.append(c_log)
+        data["controllers"][name] = c
+        flown = [c["baseline"]] + c["challenged"]
+        bad = [("baseline" if i == 0 else f"challenged seed {r['seed']}") for i, r in enumerate(flown) if r["diverged"]]
+        over = f"seeds {seeds[0]}-{seeds[-1]}" if "PDP" in name else "seed 1"
         checks.append(check(f"{name}: no divergence on the test trajectory (baseline, challenged {over})",
                             not bad, ", ".join(bad) or "none diverged", applies=not ctx.quick or "PDP" not in name))
         paper = report.PAPER_SMC.get(name.split()[0].lower())
         if paper is not None and not ctx.quick:
-            below = base[0].tt_mae <= paper[0] and ch[0].tt_mae <= paper[1]
-            checks.append(check(f"{name}: TT-MAE at or below the paper's (baseline, challenged seed 1)", below,
-                                f"{base[0].tt_mae:.4g} / {ch[0].tt_mae:.4g} against {paper[0]} / {paper[1]}"))
+            b, ch1 = c["baseline"]["tt_mae"], c["challenged"][0]["tt_mae"]
+            checks.append(check(f"{name}: TT-MAE at or below the paper's (baseline, challenged seed 1)",
+                                b <= paper[0] and ch1 <= paper[1], f"{b:.4g} / {ch1:.4g} against {paper[0]} / {paper[1]}"))
+    labels = list(NEURAL_SMC)
     f1 = plots.flight_figure(base_logs, labels, ctx.out / "neural_smc_baseline.png",
                              "Baseline: exact plant, test trajectory (maneuver 5)")
     f2 = plots.flight_figure(ch_logs, labels, ctx.out / "neural_smc_challenged.png",
@@ -157,132 +189,173 @@ def stage_neural_smc(ctx: Context) -> dict:
     return data
 
 
-def stage_direct(ctx: Context) -> dict:
-    """The negative result: direct input-output networks, trained and flown on a training trajectory."""
+def part_direct(ctx: Context, arch: str) -> dict:
+    """A direct input-output network, trained and flown on a training trajectory (the negative result)."""
     from tiltctl.app import controllers
     from tiltctl.learning import training
-    ds = ctx.shared["dataset"]
-    data, logs, labels = {"nets": {}}, [], []
     fly = 5.0 if ctx.quick else 30.0
-    for arch in ("mlp", "lstm", "transformer"):
-        out = ctx.out / "models" / f"direct-{arch}"
-        m = training.train_direct(arch, ds, out, progress=ctx.progress, quick=ctx.quick,
-                                  **({} if ctx.quick else {"max_epochs": 150}))
-        ctrl = controllers.make("direct", arch, out)
-        res, _ = sim.simulate(ctrl, [trajectory.maneuver(1)], [1], fly, log_every=10, progress=ctx.progress)
-        data["nets"][arch] = {"train": m, "flight": res[0].summary()}
-        logs.append(res[0].log)
-        labels.append(f"direct {arch}")
-    fig = plots.flight_figure(logs, labels, ctx.out / "direct_flights.png",
+    out = ctx.out / "models" / f"direct-{arch}"
+    m = training.train_direct(arch, paper_dataset(ctx), out, progress=False, quick=ctx.quick,
+                              **({} if ctx.quick else {"max_epochs": 150}))
+    res, _ = sim.simulate(controllers.make("direct", arch, out), [trajectory.maneuver(1)], [1], fly, log_every=10)
+    return {"train": m, "flight": res[0].summary(), "fly_s": fly, "_log": res[0].log}
+
+
+def merge_direct(ctx: Context, parts: dict) -> dict:
+    logs = [parts[a].pop("_log") for a in parts]
+    fig = plots.flight_figure(logs, [f"direct {a}" for a in parts], ctx.out / "direct_flights.png",
                               "Direct input-output controllers on a training trajectory (maneuver 1)")
-    data.update({"fly_s": fly, "figure": fig.name, "checks": []})
-    return data
+    fly = next(iter(parts.values()))["fly_s"]
+    return {"nets": {a: {"train": p["train"], "flight": p["flight"]} for a, p in parts.items()}, "fly_s": fly,
+            "figure": fig.name, "checks": []}
 
 
 LOG_FORMATS = {"tlog": "pdp-lstm-logs", "ulg": "pdp-lstm-logs-ulg", "bin": "pdp-lstm-logs-bin"}   # format: model
 
 
-def stage_flight_logs(ctx: Context) -> dict:
-    """PDPs trained from flight logs of a low-performance attitude-only controller: the same simulated
-    flights written as a MAVLink .tlog, a PX4 ULog and an ArduPilot DataFlash log, one LSTM PDP per
-    format, each flown on the test trajectory."""
-    from tiltctl.app import controllers
+def _log_flights(ctx: Context) -> tuple:
+    return (3, 20.0) if ctx.quick else (6, 120.0)
+
+
+def part_log_flights(ctx: Context) -> dict:
+    """The simulated flights of the attitude-only controller, written as .tlog, ULog and DataFlash."""
+    from tiltctl.learning.logs import flights as log_flights
+    n, dur = _log_flights(ctx)
+    flown = log_flights.fly(flights=n, duration=dur, progress=False)
+    paths = log_flights.write_all(flown, ctx.out / "logs", tuple(LOG_FORMATS))
+    listing = {fmt: [str(p) for p in ps] for fmt, ps in paths.items()}
+    (ctx.out / "logs" / "paths.json").write_text(json.dumps(listing))     # what the per-format parts read
+    return {"paths": listing}
+
+
+def part_log_pdp(ctx: Context, fmt: str) -> dict:
+    """One format's LSTM PDP, trained from its logs only, then flown on the test trajectory."""
     from tiltctl.learning import training
     from tiltctl.learning.logs import flights as log_flights
-    n, dur = (3, 20.0) if ctx.quick else (6, 120.0)
-    flown = log_flights.fly(flights=n, duration=dur, progress=ctx.progress)
-    paths = log_flights.write_all(flown, ctx.out / "logs", tuple(LOG_FORMATS))
-    challenged = Challenges.parse(None, all_on=True)
+    paths = [Path(p) for p in json.loads((ctx.out / "logs" / "paths.json").read_text())[fmt]]
+    ds = log_flights.log_dataset({"train": paths[:-1], "validation": paths[-1:]}, paper_dataset(ctx))
+    model_name = LOG_FORMATS[fmt]
+    out = ctx.out / "models" / model_name
+    # Every other log sample (100 Hz logs: 50 Hz is plenty) and at most 300 epochs keep each
+    # format's training to a few minutes on 2 cores; the joint structured fit stops improving well
+    # before that.
+    m = training.train_pdp("lstm", ds, out, targets="structured", progress=False, quick=ctx.quick,
+                           half_data=True, **({} if ctx.quick else {"max_epochs": 300}))
+    m5 = trajectory.maneuver(5)
+    res, _ = fly_mixed(_make(ctx, model_name), [m5, m5], [(False, 1), (True, 1)], ctx.duration)
+    flights = {"baseline": res[0].summary(), "challenged seed 1": res[1].summary()}
+    return {"train": m, "flights": flights, "model": model_name, "logs": [p.name for p in paths],
+            "log_samples": {k: int(len(ds.splits[k]["t"])) for k in ("train", "validation")},
+            "_logs": [res[0].log, res[1].log]}
+
+
+def merge_flight_logs(ctx: Context, parts: dict) -> dict:
+    """PDPs trained from flight logs of a low-performance attitude-only controller: one LSTM PDP per
+    format, each flown on the test trajectory."""
     formats, logs, labels, checks = {}, [], [], []
-    for fmt, model_name in LOG_FORMATS.items():
-        ds = log_flights.log_dataset({"train": paths[fmt][:-1], "validation": paths[fmt][-1:]},
-                                     ctx.shared["dataset"])
-        out = ctx.out / "models" / model_name
-        # Every other log sample (100 Hz logs: 50 Hz is plenty) and at most 300 epochs keep each
-        # format's training to a few minutes on 2 cores; the joint structured fit stops improving well
-        # before that.
-        m = training.train_pdp("lstm", ds, out, targets="structured", progress=ctx.progress, quick=ctx.quick,
-                               half_data=True, **({} if ctx.quick else {"max_epochs": 300}))
-        flights = {}
-        for label, ch in (("baseline", Challenges()), ("challenged seed 1", challenged)):
-            res, _ = _flights(controllers.make("neural-smc", "lstm", out), ch, [1], ctx.duration, ctx)
-            flights[label] = res[0].summary()
-            logs.append(res[0].log)
+    for fmt in LOG_FORMATS:
+        r = dict(parts[fmt])
+        for label, log in zip(r["flights"], r.pop("_logs")):
+            logs.append(log)
             labels.append(f".{fmt} PDP, {label}")
-        bad = [label for label, r in flights.items() if r["diverged"]]
+        bad = [label for label, f in r["flights"].items() if f["diverged"]]
         checks.append(check(f"LSTM PDP trained from the .{fmt} logs: no divergence on the test trajectory "
                             "(baseline, challenged seed 1)", not bad,
                             ", ".join(bad) or "baseline and challenged seed 1 converge", applies=not ctx.quick))
-        formats[fmt] = {"train": m, "flights": flights, "model": model_name, "logs": [p.name for p in paths[fmt]],
-                        "log_samples": {k: int(len(ds.splits[k]["t"])) for k in ("train", "validation")}}
+        formats[fmt] = r
     fig = plots.flight_figure(logs, labels, ctx.out / "log_trained.png",
                               "Neural SMC with PDPs learned from flight logs only (.tlog, ULog, DataFlash)")
+    n, dur = _log_flights(ctx)
     return {"formats": formats, "log_flights": n, "log_duration_s": dur, "duration_s": ctx.duration,
             "figure": fig.name, "checks": checks}
 
 
-def stage_learned_plant(ctx: Context) -> dict:
-    """The learned model as a simulator: the same controller on the learned and on the true plant."""
+def part_learned_plant(ctx: Context, arch: str | None) -> dict:
+    """The exact SMC on the true plant (arch None) or on a PDP's learned plant: the flight's x_bar."""
     from tiltctl.learning.learned_plant import LearnedPlant
     from tiltctl.learning.modeldir import load_pdp
-    data = {"drift": {}}
-    true, _ = _flights(SMC(), Challenges(), [1], ctx.duration, ctx, log_every=100)
-    for arch in ("mlp", "lstm"):
+    plant = None
+    if arch is not None:
         net_a, net_g, _ = load_pdp(ctx.out / "models" / f"pdp-{arch}")
-        learned, _ = sim.simulate(SMC(), [trajectory.maneuver(5)], [1], ctx.duration, log_every=100,
-                                  plant=LearnedPlant(net_a, net_g, Challenges(), [1]))
-        n = min(len(true[0].log["t"]), len(learned[0].log["t"]))
-        d = np.abs(true[0].log["x"][:n, :6] - learned[0].log["x"][:n, :6])
+        plant = LearnedPlant(net_a, net_g, Challenges(), [1])
+    res, _ = sim.simulate(SMC(), [trajectory.maneuver(5)], [1], ctx.duration, log_every=100, plant=plant)
+    return {"x": res[0].log["x"][:, :6], "tt_mae": res[0].tt_mae}
+
+
+def merge_learned_plant(ctx: Context, parts: dict) -> dict:
+    """The learned model as a simulator: the same controller on the learned and on the true plant."""
+    true = parts["true"]["x"]
+    data = {"drift": {}}
+    for arch in ("mlp", "lstm"):
+        learned = parts[arch]["x"]
+        n = min(len(true), len(learned))
+        d = np.abs(true[:n] - learned[:n])
         data["drift"][arch] = {"pos_mean_m": float(d[:, :3].mean()), "pos_max_m": float(d[:, :3].max()),
                                "att_mean_deg": float(np.degrees(d[:, 3:].mean())),
-                               "att_max_deg": float(np.degrees(d[:, 3:].max())), "tt_mae_learned": learned[0].tt_mae}
+                               "att_max_deg": float(np.degrees(d[:, 3:].max())),
+                               "tt_mae_learned": parts[arch]["tt_mae"]}
     data.update({"duration_s": ctx.duration, "checks": []})
     return data
 
 
-def stage_codegen_hil(ctx: Context) -> dict:
-    """Export both PDPs to C; fly the LSTM one at SIL, PIL-host and PIL-M4F, the MLP one at SIL;
-    check the budget on the nominal M4F flight."""
+def _gens(ctx: Context) -> dict:
+    return {arch: (ctx.out / "models" / f"pdp-{arch}", ctx.out / "gen" / f"pdp-{arch}") for arch in ("lstm", "mlp")}
+
+
+def _hil_dur(ctx: Context) -> float:
+    return 2.0 if ctx.quick else 20.0
+
+
+def part_export(ctx: Context) -> dict:
+    """Both PDPs exported to C (the parts below fly and measure these folders)."""
     from tiltctl.app.export import export
+    out = {}
+    for arch, (model, gen) in _gens(ctx).items():
+        man = export(model, gen)
+        out[arch] = {k: man.get(k) for k in ("flash_const_bytes", "ram_bytes", "nets")}
+    return {"manifest": out}
+
+
+def part_hil_levels(ctx: Context) -> dict:
+    """The LSTM PDP at SIL, PIL-host and PIL-M4F, the MLP PDP at SIL, nominal and challenged; the
+    M4F budget on the nominal M4F flight (-icount: its per-step instructions are exact)."""
     from hil.budget import DEFAULT_BUDGET
     from tiltctl.app import hil_run
-    dur = 2.0 if ctx.quick else 20.0
-    traj = trajectory.maneuver(5)
-    data, checks, m4f_nominal = {"runs": {}}, [], None
-    gens = {}
-    for arch in ("lstm", "mlp"):
-        model = ctx.out / "models" / f"pdp-{arch}"
-        gens[arch] = (model, ctx.out / "gen" / f"pdp-{arch}")
-        man = export(model, gens[arch][1])
-        data.setdefault("manifest", {})[arch] = {k: man.get(k) for k in ("flash_const_bytes", "ram_bytes", "nets")}
+    traj, gens = trajectory.maneuver(5), _gens(ctx)
+    runs, checks, m4f_nominal = {}, [], None
     for label, ch in (("nominal", Challenges()), ("challenged", Challenges.parse(None, all_on=True))):
         for arch, target in (("lstm", "sil"), ("lstm", "host"), ("lstm", "m4f"), ("mlp", "sil")):
             model, gen = gens[arch]
             art = hil_run.ControllerArtefact(gen=gen, mil_model=model)
-            spec = hil_run.HilSpec(target=target, controller=art, flight=hil_run.Flight(traj, dur, ch, 1),
+            spec = hil_run.HilSpec(target=target, controller=art, flight=hil_run.Flight(traj, _hil_dur(ctx), ch, 1),
                                    tlog=ctx.out / "hil" / f"{arch}_{target}_{label}.tlog", keep_result=True)
             r = hil_run.run(spec, progress_print=False)
             lockstep = r.pop("_lockstep")
             if (arch, target, label) == ("lstm", "m4f", "nominal"):
                 m4f_nominal = (lockstep, r["bit_exact"], gen, model)
-            key = f"{arch}_{target}_{label}"
-            data["runs"][key] = {k: v for k, v in r.items() if k not in ("link_status",)}
+            runs[f"{arch}_{target}_{label}"] = {k: v for k, v in r.items() if k not in ("link_status",)}
             what = (f"{arch.upper()} PDP, {label}: SIL within its bounds of MIL" if target == "sil" else
                     f"{arch.upper()} PDP, {label}: PIL-{target} bit-exact with SIL (w, beta, status)")
             checks.append(check(what, r["verdict"]["holds"] is True, "; ".join(r["verdict"]["failed"]) or "holds"))
-    # The budget's per-step instructions are those of the nominal M4F flight above (-icount: exact).
     lockstep, bit_exact, gen, model = m4f_nominal
     b = hil_run.budget_of_run(gen, str(model), lockstep, bit_exact, DEFAULT_BUDGET,
                               ctx.out / "m4f_step_instructions.png", traj.name)
-    data["budget"] = b
     checks.append(check(f"budget ({Path(b['budget_file']).name}) of the LSTM PDP firmware", b["ok"],
                         ", ".join(b["failed"]) or "every figure within its limit"))
-    # The other boards (hil/boards.py): their own nominal flight gives their per-step instructions.
+    return {"runs": runs, "budget": b, "checks": checks}
+
+
+def part_hil_boards(ctx: Context) -> dict:
+    """The other boards (hil/boards.py): the LSTM PDP's nominal flight on each, bit-exact with SIL,
+    and each board's budget from that flight's per-step instructions."""
     from hil.boards import BOARDS
-    budgets = {"m4f": b}
+    from tiltctl.app import hil_run
+    traj = trajectory.maneuver(5)
+    model, gen = _gens(ctx)["lstm"]
+    budgets, checks = {}, []
     for board in (t for t in BOARDS if t != "m4f"):
         art = hil_run.ControllerArtefact(gen=gen, mil_model=model)
-        spec = hil_run.HilSpec(target=board, controller=art, flight=hil_run.Flight(traj, dur, Challenges(), 1),
+        spec = hil_run.HilSpec(target=board, controller=art, flight=hil_run.Flight(traj, _hil_dur(ctx), Challenges(), 1),
                                tlog=ctx.out / "hil" / f"lstm_{board}_nominal.tlog", keep_result=True)
         r = hil_run.run(spec, progress_print=False)
         bb = hil_run.budget_of_run(gen, str(model), r.pop("_lockstep"), r["bit_exact"], BOARDS[board].budget,
@@ -293,56 +366,63 @@ def stage_codegen_hil(ctx: Context) -> dict:
                             r["verdict"]["holds"] is True, "; ".join(r["verdict"]["failed"]) or "holds"))
         checks.append(check(f"budget ({Path(bb['budget_file']).name}) of the LSTM PDP firmware on {board}", bb["ok"],
                             ", ".join(bb["failed"]) or "every figure within its limit"))
-    data["budgets"] = budgets
-    # Where the step goes: the per-part profile of the LSTM and MLP PDP steps on the M4F (hil/profile.py).
-    from hil.profile import budget_profile, plot_profile
-    n_prof = 20 if ctx.quick else 300
-    for arch in ("lstm", "mlp"):
-        (ctx.out / "profile" / arch).mkdir(parents=True, exist_ok=True)
-    data["profile"] = {f"{arch.upper()} PDP": budget_profile(gens[arch][1], n_prof, traj=traj,
-                                                          work_dir=ctx.out / "profile" / arch)
-                       for arch in ("lstm", "mlp")}
-    plot_profile(data["profile"], ctx.out / "m4f_step_profile.png")
-    data.update({"duration_s": dur, "budget_figure": "m4f_step_instructions.png",
-                 "profile_figure": "m4f_step_profile.png", "checks": checks})
-    return data
+    return {"budgets": budgets, "checks": checks}
 
 
-def stage_envelope(ctx: Context) -> dict:
-    """Beyond the paper's trajectories (issue 12): the envelope data design, PDPs trained on it, and
-    every PDP of this run flown with the exact SMC on random trajectories of the paper's envelope."""
-    from tiltctl.app import evaluate
-    from tiltctl.learning import dataset, training
-    design = dataset.EnvelopeDesign(flights=10, duration=4.0) if ctx.quick else dataset.EnvelopeDesign()
-    ds = dataset.collect_envelope(SMC(), design, progress=ctx.progress)
-    dataset.save(ds, ctx.out / "data-envelope")
-    data = {"design": ds.meta["design"], "samples_per_split": ds.meta["samples_per_split"],
-            "collect_wall_s": ds.meta["collect_wall_s"], "train": {}}
-    models = []
-    for arch in ("mlp", "lstm"):
-        out = ctx.out / "models" / f"pdp-{arch}-envelope"
-        m = training.train_pdp(arch, ds, out, progress=ctx.progress, quick=ctx.quick)
-        data["train"][arch] = {"params": m["params"], "wall_s": m["wall_s"], "mae_test": {
-            w: m["mae"][w]["test"]["mae"] for w in ("a", "G")}}
-        models.append((f"{arch.upper()} PDP, envelope data", out))
-    for arch in ("mlp", "lstm"):
-        models.append((f"{arch.upper()} PDP, paper data", ctx.out / "models" / f"pdp-{arch}"))
-    if (ctx.out / "models" / "pdp-lstm-logs").is_dir():
-        models.append(("LSTM PDP, flight logs", ctx.out / "models" / "pdp-lstm-logs"))
-    cfg = evaluate.Config(models=tuple(models), n=4 if ctx.quick else 20, duration=3.0 if ctx.quick else 30.0)
-    ev = evaluate.evaluate(cfg, progress=ctx.progress)
-    data.update({"n": cfg.n, "duration_s": cfg.duration, "table": ev["table"], "verdict": ev["verdict"]})
-    env = [name for name, _ in models[:2]]
-    bad = [f"{r['controller']} ({r['plant']}): {r['diverged']}" for r in ev["table"]
-           if r["controller"] in env + [evaluate.EXACT] and r["diverged"]]
-    data["checks"] = [check(f"exact SMC and envelope-trained PDPs: no divergence on {cfg.n} random envelope "
-                            "trajectories, nominal and challenged", not bad, ", ".join(bad) or "none diverged",
-                            applies=not ctx.quick)]
-    return data
+def part_profile(ctx: Context, arch: str) -> dict:
+    """Where the step goes: the per-part profile of one PDP's step on the M4F (hil/profile.py)."""
+    from hil.profile import budget_profile
+    work = ctx.out / "profile" / arch
+    work.mkdir(parents=True, exist_ok=True)
+    return budget_profile(_gens(ctx)[arch][1], 20 if ctx.quick else 300, traj=trajectory.maneuver(5), work_dir=work)
 
 
-STAGES = [stage_mil, stage_data, stage_train_pdp, stage_neural_smc, stage_direct, stage_flight_logs,
-          stage_envelope, stage_learned_plant, stage_codegen_hil]
+def merge_codegen_hil(ctx: Context, parts: dict) -> dict:
+    """Export both PDPs to C; fly the LSTM one at SIL, PIL-host and PIL-M4F, the MLP one at SIL;
+    check the budget on the nominal M4F flight, each board's on its own; profile both on the M4F."""
+    from hil.profile import plot_profile
+    levels, boards = parts["levels"], parts["boards"]
+    profile = {"LSTM PDP": parts["profile-lstm"], "MLP PDP": parts["profile-mlp"]}
+    plot_profile(profile, ctx.out / "m4f_step_profile.png")
+    return {"runs": levels["runs"], "manifest": parts["export"]["manifest"], "budget": levels["budget"],
+            "budgets": {"m4f": levels["budget"], **boards["budgets"]}, "profile": profile,
+            "duration_s": _hil_dur(ctx), "budget_figure": "m4f_step_instructions.png",
+            "profile_figure": "m4f_step_profile.png", "checks": levels["checks"] + boards["checks"]}
+
+
+def stages(quick: bool = False) -> list:
+    """Every stage of the job as parts (their estimated seconds, measured on 2 cores, order the
+    schedule: the longest chain first)."""
+    from tiltctl.app import reproduce_beyond
+    neural = {"exact SMC": (), "MLP PDP": ("train_pdp.mlp",), "LSTM PDP": ("train_pdp.lstm",)}
+    paper = [
+        Stage("mil", (Part("mil", part_mil, est=20),)),
+        Stage("data", (Part("data", part_data, est=25),)),
+        Stage("train_pdp", tuple(Part(a, part_train_pdp, {"arch": a}, after=("data",), est=110) for a in ("mlp", "lstm")),
+              merge_train_pdp),
+        Stage("neural_smc", tuple(Part(n, part_neural_smc, {"name": n}, after=neural[n], est=15 if not neural[n] else 60)
+                                  for n in NEURAL_SMC), merge_neural_smc),
+        Stage("direct", tuple(Part(a, part_direct, {"arch": a}, after=("data",), est={"lstm": 80}.get(a, 30))
+                              for a in ("mlp", "lstm", "transformer")), merge_direct),
+        Stage("flight_logs", (Part("fly", part_log_flights, est=30),
+                              *(Part(f, part_log_pdp, {"fmt": f}, after=("flight_logs.fly", "data"), est=110)
+                                for f in LOG_FORMATS)), merge_flight_logs),
+    ]
+    beyond = reproduce_beyond.stages(quick)
+    late = [
+        Stage("learned_plant", (Part("true", part_learned_plant, {"arch": None}, est=15),
+                                *(Part(a, part_learned_plant, {"arch": a}, after=(f"train_pdp.{a}",), est=25)
+                                  for a in ("mlp", "lstm"))), merge_learned_plant),
+        Stage("codegen_hil", (Part("export", part_export, after=("train_pdp",), est=20),
+                              Part("levels", part_hil_levels, after=("codegen_hil.export",), est=150),
+                              Part("boards", part_hil_boards, after=("codegen_hil.export",), est=60),
+                              *(Part(f"profile-{a}", part_profile, {"arch": a}, after=("codegen_hil.export",), est=40)
+                                for a in ("lstm", "mlp"))), merge_codegen_hil),
+    ]
+    return paper + beyond + late
+
+
+STAGE_NAMES = [s.name for s in stages(True)]
 
 
 def _write_atomic(path: Path, text: str) -> None:
@@ -351,38 +431,46 @@ def _write_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def _write(ctx: Context, wall: float, done: bool) -> None:
-    meta = {"quick": ctx.quick, "wall_s": wall, "done": done}
-    results = {"_meta": meta, **ctx.results}
+def _write(ctx: Context, wall: float, done: bool, workers: int, extra: dict | None = None) -> None:
+    meta = {"quick": ctx.quick, "wall_s": wall, "done": done, "workers": workers, **(extra or {})}
+    order = {n: i for i, n in enumerate(STAGE_NAMES)}
+    results = {"_meta": meta, **dict(sorted(ctx.results.items(), key=lambda kv: order.get(kv[0], 99)))}
     _write_atomic(ctx.out / "results.json", json.dumps(results, indent=1, default=_json_default))
     _write_atomic(ctx.out / "report.md", report.render(json.loads(json.dumps(results, default=_json_default))))
 
 
-def run(out: Path, quick: bool = False, progress: bool = True, stages=None) -> dict:
+def run(out: Path, quick: bool = False, progress: bool = True, only=None, workers: int | None = None) -> dict:
+    """Run every stage (``only``: those stage names) on ``workers`` processes (default: the cores)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     ctx = Context(out, quick, progress)
-    failed = []
+    workers = workers or os.cpu_count() or 1
+    todo = [s for s in stages(quick) if only is None or s.name in only]
     t0 = time.perf_counter()
-    for stage in stages or STAGES:
-        t1 = time.perf_counter()
-        name = stage.__name__.removeprefix("stage_")
-        if progress:
-            print(f"[reproduce] {name} ...", flush=True)
-        try:
-            data = stage(ctx)
-        except Exception as exc:   # a failed stage is reported, never hidden
-            failed.append(name)
-            data = {"error": str(exc), "traceback": traceback.format_exc(), "checks": []}
-        data["stage_wall_s"] = time.perf_counter() - t1
+
+    def on_stage(name, data):   # nothing lost if interrupted
         ctx.results[name] = data
-        _write(ctx, time.perf_counter() - t0, done=False)   # nothing lost if interrupted
+        _write(ctx, time.perf_counter() - t0, False, workers)
+
+    run_stages(todo, ctx, {"out": str(out), "quick": quick, "progress": False}, make_context, workers=workers,
+               on_stage=on_stage, log=(lambda m: print(m, flush=True)) if progress else (lambda m: None))
     wall = time.perf_counter() - t0
-    _write(ctx, wall, done=True)
+    _write(ctx, wall, True, workers, _cpu_figures(todo, ctx.results))
+    failed = [n for n, d in ctx.results.items() if "error" in d]
     failed_checks = [c["name"] for d in ctx.results.values() for c in d.get("checks", []) if not c["ok"]]
-    return {"report": str(out / "report.md"), "wall_s": wall, "stages": [s.__name__ for s in stages or STAGES],
+    return {"report": str(out / "report.md"), "wall_s": wall, "stages": [s.name for s in todo], "workers": workers,
             "failed": failed, "failed_checks": failed_checks,
             "exit_status": 1 if (failed or failed_checks) else 0}
+
+
+def _cpu_figures(todo: list, results: dict) -> dict:
+    """Total CPU seconds of the parts, and the wall time their schedule would take on 1 and 2 idle
+    cores at those CPU seconds (schedule.makespan): the figures a loaded machine does not stretch."""
+    from tiltctl.app.schedule import makespan
+    cpu = {f"{st}.{p}": t["cpu_s"] for st, d in results.items() for p, t in (d.get("parts") or {}).items()}
+    if not cpu:
+        return {}
+    return {"cpu_s": sum(cpu.values()), "idle_estimate_s": {str(w): makespan(todo, cpu, w) for w in (1, 2)}}
 
 
 def _json_default(obj):

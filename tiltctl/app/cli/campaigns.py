@@ -132,7 +132,9 @@ def cmd_soak(args) -> dict:
 
 def cmd_reproduce(args) -> dict:
     from tiltctl.app import reproduce
-    return reproduce.run(Path(args.out), quick=args.quick, progress=not args.no_progress)
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers: expected at least 1, found {args.workers}")
+    return reproduce.run(Path(args.out), quick=args.quick, progress=not args.no_progress, workers=args.workers)
 
 
 def register(sub) -> None:
@@ -226,3 +228,6 @@ def register(sub) -> None:
                     "the report lists each check, and the failed ones, in its section 'Verdicts'.")
     p.add_argument("--out", default=str(build_path("reproduce")), metavar="DIR", help="report directory (default build/reproduce)")
     p.add_argument("--quick", action="store_true", help="short flights and few epochs (for tests)")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="worker processes the stages' parts run on (default: the number of cores; 1: one after "
+                        "the other in this process)")

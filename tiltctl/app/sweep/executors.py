@@ -55,6 +55,24 @@ class _LocalPool:
         self.ex.shutdown(wait=not cancel, cancel_futures=cancel)
 
 
+class InlineExecutor:
+    """The tasks run in this process, one after the other, at submit (for a caller that is itself a
+    worker process: reproduce's parts)."""
+
+    workers = 1
+
+    def submit(self, fn, arg):
+        f = concurrent.futures.Future()
+        f.set_result(fn(arg))
+        return f
+
+    def as_completed(self, futures):
+        return iter(futures)
+
+    def close(self, cancel: bool = False):
+        pass
+
+
 class _DaskPool:
     def __init__(self, scheduler: str):
         try:

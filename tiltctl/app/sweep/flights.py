@@ -47,6 +47,25 @@ def sweep_plant(challenges, seeds, wind_frac=None, servo_rate_dps=None, model_er
     return plant
 
 
+def mixed_plant(challenged, seeds):
+    """One batch in which flight i flies the challenged plant (all five challenges, seed i) when
+    challenged[i] and the nominal plant otherwise, so baseline and challenged flights share one
+    batched simulation. A nominal row has every challenge switched off through its own inputs (motor
+    lag and servo limit flags 0, nominal parameters, no wind, zero actuation errors): the same numbers
+    as a nominal-plant batch, bit for bit (tests/test_reproduce_schedule.py)."""
+    from tiltctl.vehicle.plant import Challenges, Plant
+    plant = Plant(Challenges.parse(None, all_on=True), seeds)
+    params = plant._step.args[2]
+    for i, on in enumerate(challenged):
+        if not on:
+            d = plant.draws[i]
+            plant.draws[i] = dataclasses.replace(d, eps_motor=np.zeros(4), eps_servo=np.zeros(4), wind=np.zeros(3))
+            plant.cfg[i, 2] = 0.0
+            plant.cfg[i, 4] = 0.0
+            params[i] = plant.nominal.vector()
+    return plant
+
+
 _CACHE: dict = {}
 
 

@@ -1,0 +1,196 @@
+"""reproduce's stages beyond the paper (issue 12): the envelope data design and its PDPs on random
+envelope trajectories, the robustness envelope (a grid over wind, servo rate and model error), and
+the divergence rate against the number of training samples. Parts and merges as in reproduce.py."""
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from tiltctl.app import plots
+from tiltctl.control.smc import SMC
+
+if TYPE_CHECKING:
+    from tiltctl.app.reproduce import Context
+
+
+def check(*args, **kwargs) -> dict:
+    from tiltctl.app.reproduce import check as reproduce_check   # reproduce imports this module
+    return reproduce_check(*args, **kwargs)
+
+ENV_MODELS = {"MLP PDP, envelope data": "pdp-mlp-envelope", "LSTM PDP, envelope data": "pdp-lstm-envelope"}
+OTHER_MODELS = {"MLP PDP, paper data": "pdp-mlp", "LSTM PDP, paper data": "pdp-lstm",
+                "LSTM PDP, flight logs": "pdp-lstm-logs"}
+
+
+def _design(ctx: Context, flights: int | None = None):
+    from tiltctl.learning import dataset
+    if ctx.quick:
+        return dataset.EnvelopeDesign(flights=flights or 10, duration=4.0)
+    return dataset.EnvelopeDesign(**({"flights": flights} if flights else {}))
+
+
+def part_envelope_data(ctx: Context, flights: int | None = None, name: str = "data-envelope") -> dict:
+    """The envelope data design (`tiltctl collect`'s default), or the same design with fewer flights."""
+    from tiltctl.learning import dataset
+    ds = dataset.collect_envelope(SMC(), _design(ctx, flights), progress=False)
+    dataset.save(ds, ctx.out / name)
+    return {"design": ds.meta["design"], "samples_per_split": ds.meta["samples_per_split"],
+            "samples": int(len(ds.arrays["t"])), "collect_wall_s": ds.meta["collect_wall_s"]}
+
+
+def part_envelope_train(ctx: Context, arch: str, data: str = "data-envelope", model: str | None = None) -> dict:
+    from tiltctl.learning import dataset, training
+    m = training.train_pdp(arch, dataset.load(ctx.out / data), ctx.out / "models" / (model or f"pdp-{arch}-envelope"),
+                           progress=False, quick=ctx.quick)
+    return {"params": m["params"], "wall_s": m["wall_s"], "epochs": m["epochs"],
+            "mae_test": {w: m["mae"][w]["test"]["mae"] for w in ("a", "G")}}
+
+
+def _eval_config(ctx: Context, models: dict, n: int | None = None, duration: float | None = None):
+    from tiltctl.app import evaluate
+    return evaluate.Config(models=tuple((name, ctx.out / "models" / d) for name, d in models.items()),
+                           n=n or (4 if ctx.quick else 12), duration=duration or (3.0 if ctx.quick else 30.0))
+
+
+def part_envelope_eval(ctx: Context, which: str) -> dict:
+    """One group of models (and the exact SMC) on the random envelope trajectories (tiltctl evaluate)."""
+    from tiltctl.app import evaluate
+    models = ENV_MODELS if which == "envelope" else {k: v for k, v in OTHER_MODELS.items()
+                                                     if (ctx.out / "models" / v).is_dir()}
+    ev = evaluate.evaluate(_eval_config(ctx, models), progress=False)
+    return {k: ev[k] for k in ("n", "duration_s", "results", "verdict")}
+
+
+def merge_envelope(ctx: Context, parts: dict) -> dict:
+    """Beyond the paper's trajectories: the evaluations' tables joined (the exact SMC flies the same
+    flights in each: its rows are taken from the first)."""
+    from tiltctl.app import evaluate
+    data = {**{k: parts["data"][k] for k in ("design", "samples_per_split", "collect_wall_s")},
+            "train": {a: parts[f"train-{a}"] for a in ("mlp", "lstm")}}
+    evs = [parts["eval-envelope"], parts["eval-others"]]
+    results = {plant: {name: b for ev in evs for name, b in ev["results"][plant].items()}
+               for plant in evs[0]["results"]}
+    failed = [f for ev in evs for f in ev["verdict"]["failed"]]
+    data.update({"n": evs[0]["n"], "duration_s": evs[0]["duration_s"], "table": evaluate.table(results),
+                 "verdict": {"holds": not failed, "failed": failed}})
+    env = list(ENV_MODELS)
+    bad = [f"{r['controller']} ({r['plant']}): {r['diverged']}" for r in data["table"]
+           if r["controller"] in env + [evaluate.EXACT] and r["diverged"]]
+    data["checks"] = [check(f"exact SMC and envelope-trained PDPs: no divergence on {data['n']} random envelope "
+                            "trajectories, nominal and challenged", not bad, ", ".join(bad) or "none diverged",
+                            applies=not ctx.quick)]
+    return data
+
+
+# --- the robustness envelope (issue 12 part 5) ----------------------------------------------------
+ROBUST_CONTROLLERS = {"exact SMC": None, "MLP PDP (envelope)": "pdp-mlp-envelope",
+                      "LSTM PDP (envelope)": "pdp-lstm-envelope"}
+
+
+def robustness_grid(quick: bool):
+    from tiltctl.app.sweep import parse_grid
+    if quick:
+        return parse_grid("wind=0,0.2,servo-rate=150,600,model-error=1")
+    return parse_grid("wind=0:0.2:5,servo-rate=50,150,300,600,model-error=0,1,2")
+
+
+def _robust_seeds(ctx: Context) -> list[int]:
+    return [1] if ctx.quick else [1, 2]
+
+
+def part_robustness(ctx: Context, name: str) -> dict:
+    """One controller over the grid (tiltctl sweep --grid, maneuver 5, all challenges), in this process."""
+    from tiltctl.app import sweep
+    from tiltctl.app.sweep.executors import InlineExecutor
+    model = ROBUST_CONTROLLERS[name]
+    cfg = sweep.Config(level="mil", controller="smc" if model is None else "neural-smc",
+                       model=None if model is None else str(ctx.out / "models" / model),
+                       duration=2.0 if ctx.quick else 10.0, grid=robustness_grid(ctx.quick))
+    out = ctx.out / "robustness" / f"{model or 'smc'}.parquet"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    res = sweep.run(cfg, _robust_seeds(ctx), out, executor=InlineExecutor(), batch=60, progress=False,
+                    make_plot=False, fresh=True)
+    return {"grid": res["grid"], "runs": res["runs"], "diverged": res["diverged"], "wall_s": res["wall_s"],
+            "results_file": out.name, "duration_s": cfg.duration}
+
+
+def merge_robustness(ctx: Context, parts: dict) -> dict:
+    from tiltctl.app.sweep.grid_plot import plot_grid
+    first = next(iter(parts.values()))
+    seeds = _robust_seeds(ctx)
+    fig = plot_grid({name: p["grid"] for name, p in parts.items()}, ctx.out / "robustness_map.png",
+                    f"Maneuver 5, {first['duration_s']:g} s, all challenges, seeds {seeds[0]}-{seeds[-1]} in every cell")
+    paper_bad = [f"{name}: {p['grid']['paper_diverged']} of {p['grid']['paper_runs']}" for name, p in parts.items()
+                 if p["grid"]["paper_diverged"]]
+    checks = [check("exact SMC and envelope-trained PDPs: no divergence at the paper's challenged condition "
+                    "(the grid's cells nearest to it)", not paper_bad, ", ".join(paper_bad) or "none diverged",
+                    applies=not ctx.quick)]
+    return {"controllers": parts, "seeds": seeds, "duration_s": first["duration_s"], "figure": fig.name,
+            "checks": checks}
+
+
+# --- divergence rate against training samples (issue 12 part 2) -----------------------------------
+def sample_flights(quick: bool) -> list[int]:
+    """Flights of the envelope design per point (x 200 samples each; the last is the default 50 =
+    10,000 samples, the paper's budget, whose models are the envelope stage's)."""
+    return [3, 6, 10] if quick else [12, 25, 50]
+
+
+def _sample_models(ctx: Context, flights: int) -> dict:
+    full = sample_flights(ctx.quick)[-1]
+    if flights == full:
+        return {"MLP PDP": "pdp-mlp-envelope", "LSTM PDP": "pdp-lstm-envelope"}
+    return {"MLP PDP": f"pdp-mlp-envelope-{flights}", "LSTM PDP": f"pdp-lstm-envelope-{flights}"}
+
+
+def part_samples_eval(ctx: Context, flights: int) -> dict:
+    """The PDPs trained on `flights` envelope flights on random envelope trajectories (tiltctl evaluate)."""
+    from tiltctl.app import evaluate
+    cfg = _eval_config(ctx, _sample_models(ctx, flights), n=4 if ctx.quick else 10, duration=3.0 if ctx.quick else 20.0)
+    ev = evaluate.evaluate(cfg, progress=False)
+    rows = {}
+    for name in _sample_models(ctx, flights):
+        div = sum(ev["results"][p][name]["summary"]["diverged"] for p in ev["results"])
+        n = sum(ev["results"][p][name]["summary"]["n"] for p in ev["results"])
+        rows[name] = {"diverged": div, "flights": n, "rate": div / n,
+                      "median_tt_mae": {p: ev["results"][p][name]["summary"]["median_tt_mae"] for p in ev["results"]}}
+    smc = {p: ev["results"][p][evaluate.EXACT]["summary"] for p in ev["results"]}
+    return {"models": rows, "samples": flights * int(round(_design(ctx, flights).duration / _design(ctx).log_dt)),
+            "n": cfg.n, "duration_s": cfg.duration,
+            "smc_diverged": sum(s["diverged"] for s in smc.values()), "smc_flights": sum(s["n"] for s in smc.values())}
+
+
+def merge_samples(ctx: Context, parts: dict) -> dict:
+    points = sorted((p for k, p in parts.items() if k.startswith("eval-")), key=lambda p: p["samples"])
+    fig = plots.samples_figure(points, ctx.out / "samples_curve.png", budget=10_000)
+    return {"points": points, "figure": fig.name, "budget": 10_000, "checks": []}
+
+
+def stages(quick: bool) -> list:
+    """The issue-12 stages; the parts' estimated seconds (measured on 2 cores) order the schedule."""
+    from tiltctl.app.schedule import Part, Stage
+    env = Stage("envelope", (
+        Part("data", part_envelope_data, est=40),
+        *(Part(f"train-{a}", part_envelope_train, {"arch": a}, after=("envelope.data",), est=120) for a in ("mlp", "lstm")),
+        Part("eval-envelope", part_envelope_eval, {"which": "envelope"},
+             after=("envelope.train-mlp", "envelope.train-lstm"), est=60),
+        Part("eval-others", part_envelope_eval, {"which": "others"}, after=("train_pdp", "flight_logs"), est=90),
+    ), merge_envelope)
+    trained = {"exact SMC": (), "MLP PDP (envelope)": ("envelope.train-mlp",),
+               "LSTM PDP (envelope)": ("envelope.train-lstm",)}
+    robust = Stage("robustness", tuple(Part(name, part_robustness, {"name": name}, after=trained[name],
+                                            est=20 if not trained[name] else 45) for name in ROBUST_CONTROLLERS),
+                   merge_robustness)
+    parts = []
+    flights = sample_flights(quick)
+    for f in flights[:-1]:
+        data = f"data-envelope-{f}"
+        parts.append(Part(f"data-{f}", part_envelope_data, {"flights": f, "name": data}, est=10))
+        for arch in ("mlp", "lstm"):
+            parts.append(Part(f"train-{arch}-{f}", part_envelope_train,
+                              {"arch": arch, "data": data, "model": f"pdp-{arch}-envelope-{f}"},
+                              after=(f"samples.data-{f}",), est=60))
+        parts.append(Part(f"eval-{f}", part_samples_eval, {"flights": f},
+                          after=(f"samples.train-mlp-{f}", f"samples.train-lstm-{f}"), est=35))
+    parts.append(Part(f"eval-{flights[-1]}", part_samples_eval, {"flights": flights[-1]},
+                      after=("envelope.train-mlp", "envelope.train-lstm"), est=35))
+    return [env, robust, Stage("samples", tuple(parts), merge_samples)]
