@@ -15,7 +15,6 @@ in one batch (tiltctl.app.sweep.flights.mixed_plant): the same numbers, a fracti
 """
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import time
@@ -24,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from tiltctl.app import plots, report
+from tiltctl.app.reproduce_context import Context, check, make_context, paper_dataset  # noqa: F401 (re-exported)
 from tiltctl.app.schedule import Part, Stage, run_stages
 from tiltctl.vehicle import sim, trajectory
 from tiltctl.vehicle.plant import Challenges
@@ -31,38 +31,6 @@ from tiltctl.control.smc import SMC
 
 N_SEEDS = 20
 TIMING_S = 10.0      # the single flight that gives the run time per step (the batched ones cannot)
-
-
-@dataclasses.dataclass
-class Context:
-    out: Path
-    quick: bool
-    progress: bool
-    results: dict = dataclasses.field(default_factory=dict)
-    shared: dict = dataclasses.field(default_factory=dict)     # objects cached within one process
-
-    @property
-    def duration(self) -> float:
-        """Flight time of the evaluation flights (the paper does not state it)."""
-        return 10.0 if self.quick else 100.0
-
-
-def make_context(out: str, quick: bool, progress: bool) -> Context:
-    return Context(Path(out), quick, progress)
-
-
-def check(name: str, ok: bool, detail: str = "", applies: bool = True) -> dict:
-    """One verdict of the job. ``applies=False``: measured and shown, but not a verdict in this mode
-    (--quick trains for a few epochs: its nets are not meant to fly every seed)."""
-    return {"name": name, "ok": bool(ok) or not applies, "applies": applies, "detail": detail}
-
-
-def paper_dataset(ctx: Context):
-    """The paper's data set of stage 'data', read back from the run's folder (once per process)."""
-    if "dataset" not in ctx.shared:
-        from tiltctl.learning import dataset
-        ctx.shared["dataset"] = dataset.load(ctx.out / "data")
-    return ctx.shared["dataset"]
 
 
 def fly_mixed(ctrl, trajs, flights, duration, log_every=20):

@@ -3,18 +3,9 @@ envelope trajectories, the robustness envelope (a grid over wind, servo rate and
 the divergence rate against the number of training samples. Parts and merges as in reproduce.py."""
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from tiltctl.app import plots
+from tiltctl.app.reproduce_context import Context, check
 from tiltctl.control.smc import SMC
-
-if TYPE_CHECKING:
-    from tiltctl.app.reproduce import Context
-
-
-def check(*args, **kwargs) -> dict:
-    from tiltctl.app.reproduce import check as reproduce_check   # reproduce imports this module
-    return reproduce_check(*args, **kwargs)
 
 ENV_MODELS = {"MLP PDP, envelope data": "pdp-mlp-envelope", "LSTM PDP, envelope data": "pdp-lstm-envelope"}
 OTHER_MODELS = {"MLP PDP, paper data": "pdp-mlp", "LSTM PDP, paper data": "pdp-lstm",
