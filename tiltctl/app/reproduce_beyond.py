@@ -136,7 +136,7 @@ def _sample_models(ctx: Context, flights: int) -> dict:
 def part_samples_eval(ctx: Context, flights: int) -> dict:
     """The PDPs trained on `flights` envelope flights on random envelope trajectories (tiltctl evaluate)."""
     from tiltctl.app import evaluate
-    cfg = _eval_config(ctx, _sample_models(ctx, flights), n=4 if ctx.quick else 10, duration=3.0 if ctx.quick else 20.0)
+    cfg = _eval_config(ctx, _sample_models(ctx, flights), n=4 if ctx.quick else 8, duration=3.0 if ctx.quick else 15.0)
     ev = evaluate.evaluate(cfg, progress=False)
     rows = {}
     for name in _sample_models(ctx, flights):
