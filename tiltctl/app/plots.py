@@ -137,6 +137,7 @@ def samples_figure(points: list[dict], path, budget: int = 10_000) -> Path:
     for a in (ax, ax2):
         a.axvline(budget, color="r", ls=":", lw=1.2, label=f"paper's budget ({budget:,} samples)")
         a.set_xscale("log")
+        a.set_xlim(min(xs) / 1.3, max(max(xs), budget) * 1.3)
         a.set_xlabel("training samples (envelope design, 200 per flight)")
         a.grid(alpha=0.3)
     ax.set_ylabel("flights diverged (%)")
