@@ -216,3 +216,14 @@ def test_model_error_scales_the_papers_parameter_errors():
     assert g[0]["tt_mae"] == off["tt_mae"] and g[0]["model_error"] == 0.0
     assert g[1]["tt_mae"] == pytest.approx(paper["tt_mae"], rel=1e-9) and paper["model_error"] == 1.0
     assert g[2]["tt_mae"] != pytest.approx(g[1]["tt_mae"], rel=1e-3)
+
+
+def test_grid_command_prints_the_map_and_exits_0(tmp_path, capsys):
+    from tiltctl.app import cli
+    out = tmp_path / "g.parquet"
+    assert cli.main(["sweep", "--grid", "wind=0,0.1", "--grid", "servo-rate=150", "--seeds", "1", "--duration", "0.3",
+                     "--workers", "1", "--out", str(out), "--json", "--no-progress"]) == 0
+    doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    g = doc["grid"]
+    assert g["axes"] == [["wind", [0.0, 0.1]], ["servo-rate", [150.0]]] and len(g["cells"]) == 2
+    assert g["paper_cells"] == [1] and doc["runs"] == 2 and out.with_suffix(".png").stat().st_size > 5_000
