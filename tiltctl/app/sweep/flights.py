@@ -52,7 +52,9 @@ def mixed_plant(challenged, seeds):
     challenged[i] and the nominal plant otherwise, so baseline and challenged flights share one
     batched simulation. A nominal row has every challenge switched off through its own inputs (motor
     lag and servo limit flags 0, nominal parameters, no wind, zero actuation errors): the same numbers
-    as a nominal-plant batch, bit for bit (tests/test_reproduce_schedule.py)."""
+    as a nominal-plant batch, bit for bit (tests/test_reproduce_schedule.py). One exception: the
+    log's xbar_ddot (sim.simulate evaluates it with plant.params, one set for the batch) is the
+    challenged parameters' for every row; nothing that flies a mixed batch reads it."""
     from tiltctl.vehicle.plant import Challenges, Plant
     plant = Plant(Challenges.parse(None, all_on=True), seeds)
     params = plant._step.args[2]
