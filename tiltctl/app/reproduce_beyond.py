@@ -164,7 +164,7 @@ def stages(quick: bool) -> list:
         *(Part(f"train-{a}", part_envelope_train, {"arch": a}, after=("envelope.data",), est=120) for a in ("mlp", "lstm")),
         Part("eval-envelope", part_envelope_eval, {"which": "envelope"},
              after=("envelope.train-mlp", "envelope.train-lstm"), est=60),
-        Part("eval-others", part_envelope_eval, {"which": "others"}, after=("train_pdp", "flight_logs"), est=90),
+        Part("eval-others", part_envelope_eval, {"which": "others"}, after=("train_pdp", "flight_logs.tlog"), est=90),
     ), merge_envelope)
     trained = {"exact SMC": (), "MLP PDP (envelope)": ("envelope.train-mlp",),
                "LSTM PDP (envelope)": ("envelope.train-lstm",)}
