@@ -244,8 +244,8 @@ def render_robustness(d: dict) -> tuple[str, str]:
                      ", ".join(_edge(g, m) for m in sorted({x.get("model_error", 1.0) for x in g["cells"]}))])
         detail.append(f"<details><summary>{name}: every cell</summary>\n\n{format_grid(g)}\n\n</details>\n")
     md = ("`tiltctl sweep --grid` (tiltctl/app/sweep/grid.py): the exact SMC and the envelope-trained PDPs on the "
-          f"test trajectory (maneuver 5), {d['duration_s']:g} s, all challenges, every cell flown with seeds "
-          f"{d['seeds'][0]}-{d['seeds'][-1]} (the seed draws the actuation errors and the wind's direction; the "
+          f"test trajectory (maneuver 5), {d['duration_s']:g} s, all challenges, every cell flown with seed(s) "
+          f"{', '.join(map(str, d['seeds']))} (the seed draws the actuation errors and the wind's direction; the "
           f"cell fixes the rest). Grid: {axes}. *Model error* multiplies the paper's parameter errors (m +5 %, "
           "J +20 %, kf and km -10 %, CG offset 0.06 m; 0 = exact model, 1 = the paper's): the third axis, because "
           "the switching gain has to dominate the model error on top of the disturbance, and a PDP's own error "

@@ -109,7 +109,7 @@ def merge_robustness(ctx: Context, parts: dict) -> dict:
     first = next(iter(parts.values()))
     seeds = _robust_seeds(ctx)
     fig = plot_grid({name: p["grid"] for name, p in parts.items()}, ctx.out / "robustness_map.png",
-                    f"Maneuver 5, {first['duration_s']:g} s, all challenges, seeds {seeds[0]}-{seeds[-1]} in every cell")
+                    f"Maneuver 5, {first['duration_s']:g} s, all challenges, seed(s) {', '.join(map(str, seeds))} in every cell")
     paper_bad = [f"{name}: {p['grid']['paper_diverged']} of {p['grid']['paper_runs']}" for name, p in parts.items()
                  if p["grid"]["paper_diverged"]]
     checks = [check("exact SMC and envelope-trained PDPs: no divergence at the paper's challenged condition "

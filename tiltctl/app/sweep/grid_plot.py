@@ -36,7 +36,7 @@ def plot_grid(summaries: dict, path: Path, title: str) -> Path:
     xs, ys = values[xn], values[yn] if yn else [None]
     panels = values[pn] if pn else [None]
     rows = [(label, metric) for label in summaries for metric in ("diverged_rate", "tt_mae_median")]
-    fig, axs = plt.subplots(len(rows), len(panels), figsize=(3.6 * len(panels) + 1.2, 2.9 * len(rows)),
+    fig, axs = plt.subplots(len(rows), len(panels), figsize=(max(3.6 * len(panels), 6.0) + 1.2, 2.9 * len(rows) + 0.8),
                             squeeze=False)
     tt_all = [c["tt_mae_median"] for g in summaries.values() for c in g["cells"] if c["tt_mae_median"] is not None]
     tt_lo, tt_hi = (min(tt_all), max(tt_all)) if tt_all else (1e-3, 1.0)
@@ -79,9 +79,9 @@ def plot_grid(summaries: dict, path: Path, title: str) -> Path:
             head = "diverged" if metric == "diverged_rate" else "TT-MAE median (not diverged)"
             ax.set_title(head + (f", {LABELS[pn]} {pv:g}" if pn else ""), fontsize=8)
             fig.colorbar(im, ax=ax, fraction=0.046, pad=0.03)
-    fig.suptitle(f"{title}\ngreen: no flight diverged\ndashed black: the paper's challenged condition "
+    fig.suptitle(f"{title}\ngreen: no flight diverged; dashed black: the paper's challenged condition\n"
                  "(wind 0.05-0.10 of the weight, 150 deg/s, model error 1)", fontsize=9)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.7 / fig.get_figheight()))
     path = Path(path)
     with replacing(path, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=100)
