@@ -305,7 +305,8 @@ def render_codegen_hil(d: dict) -> tuple[str, str]:
                          "-", None, None, r["steps_per_s"], r.get("step_instructions_max")])
     b = d["budget"]
     md = (f"`tiltctl export` of both PDPs (nets through ONNX, law through CasADi, float32, fixed size), then "
-          f"the test trajectory for {d['duration_s']:g} s: the LSTM PDP at each level, the MLP PDP at SIL. SIL is "
+          f"the test trajectory for {d['duration_s']:g} s (the challenged PIL-M4F flight and the other boards' "
+          f"flights {d.get('qemu_other_s', d['duration_s']):g} s): the LSTM PDP at each level, the MLP PDP at SIL. SIL is "
           "compared with the Python design (MIL: TT-MAE and the per-step command difference at the inputs the C "
           "saw, relative for w); PIL-host and PIL-M4F are compared with SIL bit for bit: w, beta and status of "
           "every step.\n\n"

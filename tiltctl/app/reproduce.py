@@ -270,8 +270,11 @@ def _gens(ctx: Context) -> dict:
     return {arch: (ctx.out / "models" / f"pdp-{arch}", ctx.out / "gen" / f"pdp-{arch}") for arch in ("lstm", "mlp")}
 
 
-def _hil_dur(ctx: Context) -> float:
-    return 2.0 if ctx.quick else 20.0
+def _hil_dur(ctx: Context, full: bool = False) -> float:
+    """HIL flight time: 20 s for the nominal flights of SIL, PIL-host and PIL-M4F (the M4F budget's
+    per-step instructions come from the latter), 10 s for the other QEMU flights: QEMU moves the link's
+    bytes one at a time (about 300 steps/s), and the bit-for-bit verdict is per step."""
+    return 2.0 if ctx.quick else (20.0 if full else 10.0)
 
 
 def part_export(ctx: Context) -> dict:
@@ -284,27 +287,31 @@ def part_export(ctx: Context) -> dict:
     return {"manifest": out}
 
 
-def part_hil_levels(ctx: Context) -> dict:
-    """The LSTM PDP at SIL, PIL-host and PIL-M4F, the MLP PDP at SIL, nominal and challenged; the
-    M4F budget on the nominal M4F flight (-icount: its per-step instructions are exact)."""
+def part_hil_levels(ctx: Context, label: str) -> dict:
+    """The LSTM PDP at SIL, PIL-host and PIL-M4F, the MLP PDP at SIL, on the nominal or the challenged
+    plant; after the nominal flights, the M4F budget on the nominal M4F flight (-icount: its per-step
+    instructions are exact)."""
     from hil.budget import DEFAULT_BUDGET
     from tiltctl.app import hil_run
     traj, gens = trajectory.maneuver(5), _gens(ctx)
+    ch = Challenges() if label == "nominal" else Challenges.parse(None, all_on=True)
     runs, checks, m4f_nominal = {}, [], None
-    for label, ch in (("nominal", Challenges()), ("challenged", Challenges.parse(None, all_on=True))):
-        for arch, target in (("lstm", "sil"), ("lstm", "host"), ("lstm", "m4f"), ("mlp", "sil")):
-            model, gen = gens[arch]
-            art = hil_run.ControllerArtefact(gen=gen, mil_model=model)
-            spec = hil_run.HilSpec(target=target, controller=art, flight=hil_run.Flight(traj, _hil_dur(ctx), ch, 1),
-                                   tlog=ctx.out / "hil" / f"{arch}_{target}_{label}.tlog", keep_result=True)
-            r = hil_run.run(spec, progress_print=False)
-            lockstep = r.pop("_lockstep")
-            if (arch, target, label) == ("lstm", "m4f", "nominal"):
-                m4f_nominal = (lockstep, r["bit_exact"], gen, model)
-            runs[f"{arch}_{target}_{label}"] = {k: v for k, v in r.items() if k not in ("link_status",)}
-            what = (f"{arch.upper()} PDP, {label}: SIL within its bounds of MIL" if target == "sil" else
-                    f"{arch.upper()} PDP, {label}: PIL-{target} bit-exact with SIL (w, beta, status)")
-            checks.append(check(what, r["verdict"]["holds"] is True, "; ".join(r["verdict"]["failed"]) or "holds"))
+    for arch, target in (("lstm", "sil"), ("lstm", "host"), ("lstm", "m4f"), ("mlp", "sil")):
+        model, gen = gens[arch]
+        art = hil_run.ControllerArtefact(gen=gen, mil_model=model)
+        dur = _hil_dur(ctx, full=label == "nominal" or target != "m4f")
+        spec = hil_run.HilSpec(target=target, controller=art, flight=hil_run.Flight(traj, dur, ch, 1),
+                               tlog=ctx.out / "hil" / f"{arch}_{target}_{label}.tlog", keep_result=True)
+        r = hil_run.run(spec, progress_print=False)
+        lockstep = r.pop("_lockstep")
+        if (arch, target) == ("lstm", "m4f"):
+            m4f_nominal = (lockstep, r["bit_exact"], gen, model)
+        runs[f"{arch}_{target}_{label}"] = {k: v for k, v in r.items() if k not in ("link_status",)}
+        what = (f"{arch.upper()} PDP, {label}: SIL within its bounds of MIL" if target == "sil" else
+                f"{arch.upper()} PDP, {label}: PIL-{target} bit-exact with SIL (w, beta, status)")
+        checks.append(check(what, r["verdict"]["holds"] is True, "; ".join(r["verdict"]["failed"]) or "holds"))
+    if label != "nominal":
+        return {"runs": runs, "checks": checks}
     lockstep, bit_exact, gen, model = m4f_nominal
     b = hil_run.budget_of_run(gen, str(model), lockstep, bit_exact, DEFAULT_BUDGET,
                               ctx.out / "m4f_step_instructions.png", traj.name)
@@ -349,13 +356,14 @@ def merge_codegen_hil(ctx: Context, parts: dict) -> dict:
     """Export both PDPs to C; fly the LSTM one at SIL, PIL-host and PIL-M4F, the MLP one at SIL;
     check the budget on the nominal M4F flight, each board's on its own; profile both on the M4F."""
     from hil.profile import plot_profile
-    levels, boards = parts["levels"], parts["boards"]
+    nominal, challenged, boards = parts["levels-nominal"], parts["levels-challenged"], parts["boards"]
     profile = {"LSTM PDP": parts["profile-lstm"], "MLP PDP": parts["profile-mlp"]}
     plot_profile(profile, ctx.out / "m4f_step_profile.png")
-    return {"runs": levels["runs"], "manifest": parts["export"]["manifest"], "budget": levels["budget"],
-            "budgets": {"m4f": levels["budget"], **boards["budgets"]}, "profile": profile,
-            "duration_s": _hil_dur(ctx), "budget_figure": "m4f_step_instructions.png",
-            "profile_figure": "m4f_step_profile.png", "checks": levels["checks"] + boards["checks"]}
+    return {"runs": {**nominal["runs"], **challenged["runs"]}, "manifest": parts["export"]["manifest"],
+            "budget": nominal["budget"], "budgets": {"m4f": nominal["budget"], **boards["budgets"]}, "profile": profile,
+            "duration_s": _hil_dur(ctx, full=True), "qemu_other_s": _hil_dur(ctx), "budget_figure": "m4f_step_instructions.png",
+            "profile_figure": "m4f_step_profile.png",
+            "checks": nominal["checks"] + challenged["checks"] + boards["checks"]}
 
 
 def stages(quick: bool = False) -> list:
@@ -373,7 +381,7 @@ def stages(quick: bool = False) -> list:
         Stage("direct", tuple(Part(a, part_direct, {"arch": a}, after=("data",), est={"lstm": 80}.get(a, 30))
                               for a in ("mlp", "lstm", "transformer")), merge_direct),
         Stage("flight_logs", (Part("fly", part_log_flights, est=30),
-                              *(Part(f, part_log_pdp, {"fmt": f}, after=("flight_logs.fly", "data"), est=110)
+                              *(Part(f, part_log_pdp, {"fmt": f}, after=("flight_logs.fly", "data"), est=130)
                                 for f in LOG_FORMATS)), merge_flight_logs),
     ]
     beyond = reproduce_beyond.stages(quick)
@@ -382,8 +390,9 @@ def stages(quick: bool = False) -> list:
                                 *(Part(a, part_learned_plant, {"arch": a}, after=(f"train_pdp.{a}",), est=25)
                                   for a in ("mlp", "lstm"))), merge_learned_plant),
         Stage("codegen_hil", (Part("export", part_export, after=("train_pdp",), est=20),
-                              Part("levels", part_hil_levels, after=("codegen_hil.export",), est=150),
-                              Part("boards", part_hil_boards, after=("codegen_hil.export",), est=60),
+                              *(Part(f"levels-{lab}", part_hil_levels, {"label": lab}, after=("codegen_hil.export",),
+                                     est={"nominal": 90, "challenged": 45}[lab]) for lab in ("nominal", "challenged")),
+                              Part("boards", part_hil_boards, after=("codegen_hil.export",), est=80),
                               *(Part(f"profile-{a}", part_profile, {"arch": a}, after=("codegen_hil.export",), est=40)
                                 for a in ("lstm", "mlp"))), merge_codegen_hil),
     ]

@@ -81,7 +81,7 @@ def robustness_grid(quick: bool):
     from tiltctl.app.sweep import parse_grid
     if quick:
         return parse_grid("wind=0,0.2,servo-rate=150,600,model-error=1")
-    return parse_grid("wind=0:0.2:5,servo-rate=50,150,300,600,model-error=0,1,2")
+    return parse_grid("wind=0,0.05,0.1,0.2,servo-rate=50,150,300,600,model-error=0,1,2")
 
 
 def _robust_seeds(ctx: Context) -> list[int]:
@@ -161,7 +161,7 @@ def stages(quick: bool) -> list:
     from tiltctl.app.schedule import Part, Stage
     env = Stage("envelope", (
         Part("data", part_envelope_data, est=40),
-        *(Part(f"train-{a}", part_envelope_train, {"arch": a}, after=("envelope.data",), est=120) for a in ("mlp", "lstm")),
+        *(Part(f"train-{a}", part_envelope_train, {"arch": a}, after=("envelope.data",), est=50) for a in ("mlp", "lstm")),
         Part("eval-envelope", part_envelope_eval, {"which": "envelope"},
              after=("envelope.train-mlp", "envelope.train-lstm"), est=60),
         Part("eval-others", part_envelope_eval, {"which": "others"}, after=("train_pdp", "flight_logs.tlog"), est=90),
@@ -179,7 +179,7 @@ def stages(quick: bool) -> list:
         for arch in ("mlp", "lstm"):
             parts.append(Part(f"train-{arch}-{f}", part_envelope_train,
                               {"arch": arch, "data": data, "model": f"pdp-{arch}-envelope-{f}"},
-                              after=(f"samples.data-{f}",), est=60))
+                              after=(f"samples.data-{f}",), est=25))
         parts.append(Part(f"eval-{f}", part_samples_eval, {"flights": f},
                           after=(f"samples.train-mlp-{f}", f"samples.train-lstm-{f}"), est=35))
     parts.append(Part(f"eval-{flights[-1]}", part_samples_eval, {"flights": flights[-1]},
