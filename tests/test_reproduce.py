@@ -105,3 +105,25 @@ def test_the_report_shows_this_runs_figures(quick_run):
 def test_reached_is_lower_is_better():
     assert reached(0.1, 0.2) == "reached" and reached(0.2, 0.2) == "reached"
     assert reached(0.3, 0.2) == "NOT reached" and reached(None, 0.2) == "-"
+
+
+def test_the_issue_12_sections_and_the_schedule(quick_run):
+    """The robustness grid per controller, the samples curve's points, and where the time went: every
+    part's wall and CPU seconds, and the idle-core estimate (2 cores never slower than 1)."""
+    out, _ = quick_run
+    results = json.loads((out / "results.json").read_text())
+    rob = results["robustness"]["controllers"]
+    assert set(rob) == {"exact SMC", "MLP PDP (envelope)", "LSTM PDP (envelope)"}
+    for g in (c["grid"] for c in rob.values()):
+        assert [c["runs"] for c in g["cells"]] == [1] * 4 and g["paper_cells"] == [0]
+    pts = results["samples"]["points"]
+    assert [p["samples"] for p in pts] == [120, 240, 400]                 # quick: 3, 6, 10 flights of 4 s at 10 Hz
+    assert all(set(p["models"]) == {"MLP PDP", "LSTM PDP"} for p in pts)
+    meta = results["_meta"]
+    assert meta["workers"] >= 1 and meta["cpu_s"] > 0
+    assert 0 < meta["idle_estimate_s"]["2"] <= meta["idle_estimate_s"]["1"]
+    for stage in STAGE_NAMES:
+        assert results[stage]["parts"] and all(t["cpu_s"] >= 0 for t in results[stage]["parts"].values()), stage
+    report_md = (out / "report.md").read_text()
+    assert "## Robustness envelope" in report_md and "robustness_map.png" in report_md
+    assert "samples_curve.png" in report_md and "the paper's budget" in report_md
