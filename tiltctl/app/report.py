@@ -279,7 +279,7 @@ def render_samples(d: dict) -> tuple[str, str]:
           "one challenged) with fewer flights, a PDP pair trained on each, flown by `tiltctl evaluate` on "
           f"{p0['n']} random envelope trajectories ({p0['duration_s']:g} s, nominal and challenged plant; other "
           "draws than the training flights'). The largest point is the default design and its models are the "
-          "envelope section's.\n\n"
+          f"envelope section's; the paper's budget, {d['budget']:,} samples, is marked in the figure.\n\n"
           + table(["training samples", *[f"{n} diverged" for n in names],
                    *[f"{n} median TT-MAE (challenged)" for n in names], "exact SMC diverged"], rows)
           + f"\n\n![divergence rate vs samples]({d['figure']})\n")
