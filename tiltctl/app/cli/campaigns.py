@@ -193,11 +193,12 @@ def register(sub) -> None:
                    help="a grid sweep: AXIS=LO:HI:N (N values, ends included) or AXIS=V1,V2,...; axes wind "
                         "(fraction of the weight), servo-rate (deg/s), model-error (multiple of the paper's "
                         "parameter errors: 0 exact, 1 the paper's); several axes comma-separated or as repeated "
-                        "--grid; each cell flies every seed of --seeds; an axis turns its challenge on")
+                        "--grid; each cell flies every seed of --seeds (cells x seeds flights: pass a few seeds); "
+                        "an axis turns its challenge on")
     p.add_argument("--batch", type=int, metavar="N", help="runs per task (default 10 at mil, 50 for a grid, 2 at sil)")
     p.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: the number of cores)")
     p.add_argument("--scheduler", metavar="ADDR", help="a Dask scheduler (tcp://HOST:PORT) instead of the local pool")
-    p.add_argument("--out", metavar="FILE", help="results parquet (default build/sweep/<controller>-<level>.parquet); "
+    p.add_argument("--out", metavar="FILE", help="results parquet (default build/sweep/<controller>-<level>[-grid].parquet); "
                    "an existing file is resumed")
     p.add_argument("--plot", metavar="FILE", help="summary figure (default: the results file with .png)")
     p.add_argument("--fresh", action="store_true", help="ignore (overwrite) an existing results file")
