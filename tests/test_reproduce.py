@@ -8,12 +8,13 @@ import pytest
 
 from tiltctl.app import report
 from tiltctl.app.hil_run import SIL_BETA_ABS_MAX, SIL_TT_MAE_REL_MAX, SIL_W_REL_MAX
-from tiltctl.app.reproduce import STAGES
+from tiltctl.app.reproduce import STAGE_NAMES
 from tiltctl.app.report import reached
 
 SECTIONS = ("Model in the loop", "Data set", "Plant dynamics predictors", "Neural SMC", "The negative result",
-            "Training from flight logs", "Beyond the paper's trajectories", "The learned model as a simulator",
-            "Generated C in the loop")
+            "Training from flight logs", "Beyond the paper's trajectories", "Robustness envelope",
+            "Divergence rate against training samples", "The learned model as a simulator",
+            "Generated C in the loop", "Where the time goes")
 
 
 @pytest.fixture(scope="module")
@@ -29,12 +30,12 @@ def test_every_stage_runs_and_the_report_has_every_section(quick_run):
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     doc = json.loads(proc.stdout.strip().splitlines()[-1])
     assert doc["failed"] == [] and doc["failed_checks"] == [] and doc["exit_status"] == 0
-    assert doc["stages"] == [s.__name__ for s in STAGES]
+    assert doc["stages"] == STAGE_NAMES
     report = (out / "report.md").read_text()
     assert "FAILED" not in report
     for title in SECTIONS:
         assert f"## {title}" in report, title
-    assert report.count("*Stage wall time:") == len(STAGES)
+    assert report.count("*Stage time:") == len(STAGE_NAMES)
     for png in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report):     # every figure the report shows exists
         assert (out / png).stat().st_size > 5_000, png
 
@@ -104,3 +105,25 @@ def test_the_report_shows_this_runs_figures(quick_run):
 def test_reached_is_lower_is_better():
     assert reached(0.1, 0.2) == "reached" and reached(0.2, 0.2) == "reached"
     assert reached(0.3, 0.2) == "NOT reached" and reached(None, 0.2) == "-"
+
+
+def test_the_issue_12_sections_and_the_schedule(quick_run):
+    """The robustness grid per controller, the samples curve's points, and where the time went: every
+    part's wall and CPU seconds, and the idle-core estimate (2 cores never slower than 1)."""
+    out, _ = quick_run
+    results = json.loads((out / "results.json").read_text())
+    rob = results["robustness"]["controllers"]
+    assert set(rob) == {"exact SMC", "MLP PDP (envelope)", "LSTM PDP (envelope)"}
+    for g in (c["grid"] for c in rob.values()):
+        assert [c["runs"] for c in g["cells"]] == [1] * 4 and g["paper_cells"] == [0]
+    pts = results["samples"]["points"]
+    assert [p["samples"] for p in pts] == [120, 240, 400]                 # quick: 3, 6, 10 flights of 4 s at 10 Hz
+    assert all(set(p["models"]) == {"MLP PDP", "LSTM PDP"} for p in pts)
+    meta = results["_meta"]
+    assert meta["workers"] >= 1 and meta["cpu_s"] > 0
+    assert 0 < meta["idle_estimate_s"]["2"] <= meta["idle_estimate_s"]["1"]
+    for stage in STAGE_NAMES:
+        assert results[stage]["parts"] and all(t["cpu_s"] >= 0 for t in results[stage]["parts"].values()), stage
+    report_md = (out / "report.md").read_text()
+    assert "## Robustness envelope" in report_md and "robustness_map.png" in report_md
+    assert "samples_curve.png" in report_md and "the paper's budget" in report_md
