@@ -38,6 +38,7 @@ from codegen.filters import c_float
 from codegen.onnx_plan import analyze
 from codegen.spec import ControllerSpec, NetSpec
 from tiltctl.control import smc as smc_mod
+from tiltctl.learning import envelope as envelope_mod
 from tiltctl.learning import nets as nets_mod
 from tiltctl.vehicle import model as model_mod
 from tiltctl.vehicle.params import NOMINAL, VehicleParams
@@ -55,16 +56,37 @@ def exact_spec(params: VehicleParams = NOMINAL, gains: smc_mod.Gains | None = No
 
 def nets_spec(onnx_a: bytes, onnx_g: bytes, meta: dict | None = None, *, gains: smc_mod.Gains | None = None,
               params: VehicleParams = NOMINAL, kernel: str = onnx_emit.DEFAULT_KERNEL,
-              slew_dps: float = smc_mod.SLEW_DPS) -> ControllerSpec:
+              slew_dps: float = smc_mod.SLEW_DPS, outside: str = "fly") -> ControllerSpec:
     """The net-based controller from the two exported ONNX graphs (codegen.onnx_export.export); each
-    graph is planned once here. A stateful graph (inputs x, h0, c0) gives the model an LSTM state."""
+    graph is planned once here. A stateful graph (inputs x, h0, c0) gives the model an LSTM state.
+    The model's envelope (meta["envelope"], tiltctl.learning.envelope) becomes each net's box, checked
+    every step; ``outside`` is the policy beyond it (codegen.spec.OUTSIDE_POLICIES)."""
     mode = (meta or {}).get("input_mode", "paper")
     maps = {k: nets_mod.input_map(k, mode) for k in ("a", "G")}
+    env = envelope_mod.Envelope.from_meta(meta or {})
+    boxes = {k: () if env is None else tuple(zip(*env.bounds32[k], env.data["nets"][k]["checked"])) for k in maps}
     nets = tuple(NetSpec(key, NET_NAMES[key], bytes(data), analyze(bytes(data)), tuple(i for i, _ in maps[key]),
-                         n_out, tuple(t for _, t in maps[key]))
+                         n_out, tuple(t for _, t in maps[key]), boxes[key])
                  for key, data, n_out in (("a", onnx_a, nets_mod.N_A_OUT), ("G", onnx_g, nets_mod.N_G_OUT)))
     scalars = tuple(sorted((k, v) for k, v in (meta or {}).items() if isinstance(v, (str, int, float, bool, type(None)))))
-    return ControllerSpec("nets", gains or smc_mod.Gains(), params, nets, scalars, kernel, slew_dps=slew_dps).validate()
+    return ControllerSpec("nets", gains or smc_mod.Gains(), params, nets, scalars, kernel, slew_dps=slew_dps,
+                          outside=outside).validate()
+
+
+def envelope_record(spec: ControllerSpec) -> dict:
+    """The manifest's "envelope": the boxes compiled in (float32 bounds), the policy and their hash; or
+    why there is none (the exact model's a, G hold everywhere; a model saved without an envelope)."""
+    if spec.source == "exact":
+        return {"checked": False, "reason": "the exact-model controller has no envelope: its a(x), G(x) are the "
+                                            "nominal model's, valid for every state the input range accepts"}
+    if not spec.has_envelope:
+        return {"checked": False, "reason": "the model directory records no training envelope (model.json "
+                                            "without \"envelope\": trained before envelopes were recorded); "
+                                            "re-train it for a checked envelope"}
+    boxes = {n.key: {"lo": [b[0] for b in n.box], "hi": [b[1] for b in n.box], "checked": [b[2] for b in n.box]}
+             for n in spec.nets}
+    return {"checked": True, "policy": spec.outside, "boxes": boxes, "sha256": runtime.sha256(boxes),
+            "status": "TILT_OUTSIDE_ENVELOPE (2)" if spec.outside == "fly" else "TILT_OUTSIDE_ENVELOPE_SAFE (-4)"}
 
 
 def net_features(net: NetSpec, rows) -> np.ndarray:
@@ -120,7 +142,15 @@ def _model_unit(spec: ControllerSpec, spec_hash: str) -> dict[str, str]:
          f"#define TILT_CTL_SLEW_LIMITED {1 if spec.slew_dps > 0 else 0}   /* 0: the paper's law (no limit) */",
          f"#define TILT_CTL_SLEW_RAD_S {c_float(smc_to_c.slew_rad_s(spec.slew_dps))}   /* {spec.slew_dps:g} deg/s */",
          f"#define TILT_CTL_INITIAL_BETA {c_float(smc_mod.INITIAL_BETA)}   /* rad */",
-         f"#define TILT_CTL_MODEL_STATEFUL {1 if stateful else 0}", ""]
+         f"#define TILT_CTL_MODEL_STATEFUL {1 if stateful else 0}",
+         "/* The validity envelope (tiltctl.learning.envelope): 1 when tilt_ctl_model_affine checks the nets'",
+         " * inputs against their training range; beyond it, 0 keeps flying (TILT_OUTSIDE_ENVELOPE), 1 gives the",
+         " * safe output (TILT_OUTSIDE_ENVELOPE_SAFE). */",
+         ("#define TILT_CTL_ENVELOPE 1   /* both nets' training inputs' range, checked every step */"
+          if spec.has_envelope else "#define TILT_CTL_ENVELOPE 0   /* none: "
+          + ("the exact model holds everywhere" if spec.source == "exact" else "model.json records no envelope") + " */"),
+         f"#define TILT_CTL_OUTSIDE_SAFE {1 if spec.outside == 'safe' else 0}   /* tiltctl export --outside {spec.outside} */",
+         ""]
     if stateful:
         H += ["/* The stateful nets' LSTM h, c, carried from one step to the next. */", "typedef struct {",
               *[f"    {net_h[n.key]}_state_t {n.key.lower()};" for n in stateful],
@@ -130,9 +160,11 @@ def _model_unit(spec: ControllerSpec, spec_hash: str) -> dict[str, str]:
               "typedef struct tilt_ctl_model_state_s tilt_ctl_model_state_t;"]
     H += ["", "/* Zero the model's state (nothing to do for a stateless model). */",
           "void tilt_ctl_model_reset(tilt_ctl_model_state_t* const st);", "",
-          "/* a(x) and G(x) (column-major: G[r + 6 c]) at the state [x, x_dot]; false when not finite. */",
+          "/* a(x) and G(x) (column-major: G[r + 6 c]) at the state [x, x_dot]; false when not finite.",
+          " * *inside: false when a checked net input is outside its training range (always true without",
+          " * an envelope). */",
           "bool tilt_ctl_model_affine(tilt_ctl_model_state_t* const st, const float x[6], const float x_dot[6],",
-          "                           float a[6], float g_colmajor[48]);", "",
+          "                           float a[6], float g_colmajor[48], bool* const inside);", "",
           "#ifdef __cplusplus", "}", "#endif", "#endif /* TILT_CTL_MODEL_H_INCLUDED */", ""]
 
     C = [runtime.banner("tilt_ctl_model.c — where a(x), G(x) come from (see tilt_ctl_model.h)", spec_hash),
@@ -143,10 +175,11 @@ def _model_unit(spec: ControllerSpec, spec_hash: str) -> dict[str, str]:
               "void tilt_ctl_model_reset(tilt_ctl_model_state_t* const st)", "{", "    (void)st;", "}", "",
               "/* The exact nominal model. Its a, G are not checked: finite for every input tilt_ctl.c accepts. */",
               "bool tilt_ctl_model_affine(tilt_ctl_model_state_t* const st, const float x[6], const float x_dot[6],",
-              "                           float a[6], float g_colmajor[48])", "{",
+              "                           float a[6], float g_colmajor[48], bool* const inside)", "{",
               "    float x12[12];", "    (void)st;",
               "    for (int32_t i = 0; i < 6; ++i) {", "        x12[i] = x[i];", "        x12[6 + i] = x_dot[i];", "    }",
-              "    tilt_model_affine(x12, a, g_colmajor);", "    return true;", "}", ""]
+              "    tilt_model_affine(x12, a, g_colmajor);", "    *inside = true;   /* no envelope: the model holds everywhere */",
+              "    return true;", "}", ""]
     else:
         na, ng = spec.net("a"), spec.net("G")
         ua, ug = f"TILT_NN_{na.c_name.upper()}", f"TILT_NN_{ng.c_name.upper()}"
@@ -156,10 +189,20 @@ def _model_unit(spec: ControllerSpec, spec_hash: str) -> dict[str, str]:
                     else f"        {net_h[n.key]}_run({inp}, {out});")
         C += [f"typedef char tilt_ctl_model_net_a_[({ua}_IN == {len(na.inputs)} && {ua}_OUT == {na.n_out}) ? 1 : -1];",
               f"typedef char tilt_ctl_model_net_g_[({ug}_IN == {len(ng.inputs)} && {ug}_OUT == {ng.n_out}) ? 1 : -1];", "",
-              "static bool tilt_ctl_model_finite_(const float* const v, const int32_t n);", "",
+              "static bool tilt_ctl_model_finite_(const float* const v, const int32_t n);",
+              *(["static bool tilt_ctl_model_in_box_(const float* const v, const float* const lo, const float* const hi,",
+                 "                                   const int32_t n);"] if spec.has_envelope else []), "",
+              *(_box_arrays(spec) if spec.has_envelope else []),
               "static bool tilt_ctl_model_finite_(const float* const v, const int32_t n)", "{",
               "    bool ok = true;", "    for (int32_t i = 0; i < n; ++i) {", "        ok = ok && tilt_isfinitef(v[i]);",
               "    }", "    return ok;", "}", "",
+              *(["/* Every input within [lo, hi] (a float32 comparison: the bounds are rounded outward, so every",
+                 " * training sample is inside). */",
+                 "static bool tilt_ctl_model_in_box_(const float* const v, const float* const lo, const float* const hi,",
+                 "                                   const int32_t n)", "{",
+                 "    bool in = true;", "    for (int32_t i = 0; i < n; ++i) {",
+                 "        in = in && (v[i] >= lo[i]) && (v[i] <= hi[i]);", "    }", "    return in;", "}", ""]
+                if spec.has_envelope else []),
               "void tilt_ctl_model_reset(tilt_ctl_model_state_t* const st)", "{",
               *([f"    {net_h[n.key]}_reset(&st->{n.key.lower()});" for n in stateful] or ["    (void)st;"]), "}", "",
               "/* The PDP networks (tiltctl/learning/nets.py): the a-net reads x[A_INPUTS] =",
@@ -168,22 +211,44 @@ def _model_unit(spec: ControllerSpec, spec_hash: str) -> dict[str, str]:
               " * [x (6), x_dot (6)]. The G-net emits G row-major (G_rm[8*r + c]); the law takes CasADi's",
               " * column-major (G_cm[r + 6*c]): converted here, explicitly. */",
               "bool tilt_ctl_model_affine(tilt_ctl_model_state_t* const st, const float x[6], const float x_dot[6],",
-              "                           float a[6], float g_colmajor[48])", "{",
+              "                           float a[6], float g_colmajor[48], bool* const inside)", "{",
               "    float x12[12];", "    float g_rowmajor[48];", *([] if stateful else ["    (void)st;"]),
               "    for (int32_t i = 0; i < 6; ++i) {", "        x12[i] = x[i];", "        x12[6 + i] = x_dot[i];", "    }",
               "    {",
               f"        const float a_in[{ua}_IN] = {{{', '.join(_c_input(na, k) for k in range(len(na.inputs)))}}};",
               f"        const float g_in[{ug}_IN] = {{{', '.join(_c_input(ng, k) for k in range(len(ng.inputs)))}}};",
+              *([f"        *inside = tilt_ctl_model_in_box_(a_in, tilt_ctl_model_a_lo, tilt_ctl_model_a_hi, {ua}_IN)",
+                 f"                  && tilt_ctl_model_in_box_(g_in, tilt_ctl_model_g_lo, tilt_ctl_model_g_hi, {ug}_IN);"]
+                if spec.has_envelope else ["        *inside = true;   /* no envelope recorded with the model */"]),
               call(na, "a_in", "a"), call(ng, "g_in", "g_rowmajor"), "    }",
               "    for (int32_t r = 0; r < 6; ++r) {", "        for (int32_t c = 0; c < 8; ++c) {",
               "            g_colmajor[r + 6 * c] = g_rowmajor[8 * r + c];", "        }", "    }",
               "    return tilt_ctl_model_finite_(a, 6) && tilt_ctl_model_finite_(g_colmajor, 48);", "}", ""]
     h, c = "\n".join(H), "\n".join(C)
-    own = {"tilt_ctl_model_reset", "tilt_ctl_model_affine", "tilt_ctl_model_finite_", "tilt_model_affine",
+    own = {"tilt_ctl_model_reset", "tilt_ctl_model_affine", "tilt_ctl_model_finite_", "tilt_ctl_model_in_box_",
+           "tilt_model_affine",
            "tilt_sinf", "tilt_cosf",
            "tilt_isfinitef", "sizeof", *(f"tilt_nn_{n}_{s}" for n in NET_NAMES.values() for s in ("run", "step", "reset"))}
     smc_to_c.check_float32_clean(c, allowed_calls=smc_to_c.ALLOWED_CALLS | own)
     return {"tilt_ctl_model.h": h, "tilt_ctl_model.c": c}
+
+
+FLT_MAX = float(np.finfo(np.float32).max)
+
+
+def _box_arrays(spec: ControllerSpec) -> list[str]:
+    """The nets' envelope as fixed-size const arrays; an unchecked input gets -+FLT_MAX (always inside)."""
+    out = []
+    for n in spec.nets:
+        size = f"TILT_NN_{n.c_name.upper()}_IN"
+        lo = [b[0] if b[2] else -FLT_MAX for b in n.box]
+        hi = [b[1] if b[2] else FLT_MAX for b in n.box]
+        names = ", ".join(envelope_mod.input_names(n.key, dict(spec.model_meta).get("input_mode", "paper"))[k]
+                          + ("" if b[2] else " (not checked)") for k, b in enumerate(n.box))
+        out += [f"/* The {n.key}-net's training inputs' range: {names}. */",
+                f"static const float tilt_ctl_model_{n.key.lower()}_lo[{size}] = {{{', '.join(c_float(v) for v in lo)}}};",
+                f"static const float tilt_ctl_model_{n.key.lower()}_hi[{size}] = {{{', '.join(c_float(v) for v in hi)}}};"]
+    return out + [""]
 
 
 def ctl_struct_bytes(spec: ControllerSpec) -> int:
@@ -227,8 +292,10 @@ def generate(spec: ControllerSpec, *, selftest_inputs: dict | None = None) -> tu
     files.update(smc_to_c.generate_law(gains, params.w_max, params=params, slew_dps=spec.slew_dps))
     if spec.source == "exact":
         files.update(smc_to_c.generate_affine(params))
+    # the model unit's own inputs: the envelope's boxes and the policy beyond them
     spec_hash = runtime.sha256("\n".join(f"{k}:{runtime.sha256(v)}" for k, v in sorted(files.items()))
-                               + f"\nmodel unit r{runtime.GENERATOR_REV}")
+                               + f"\nmodel unit r{runtime.GENERATOR_REV}"
+                               + f"\nenvelope {runtime.sha256(envelope_record(spec))}")
     files.update(_model_unit(spec, spec_hash))
     man = {
         "generator": runtime.generator_version(),
@@ -253,6 +320,7 @@ def generate(spec: ControllerSpec, *, selftest_inputs: dict | None = None) -> tu
         "ram_bytes": ctl_struct_bytes(spec),
         "versions": runtime.tool_versions(),
     }
+    man["envelope"] = envelope_record(spec)
     if spec.source == "nets":
         man["model_meta"] = dict(spec.model_meta)
     return files, man

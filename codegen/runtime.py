@@ -13,8 +13,8 @@ import json
 
 from tiltctl.common import paths
 
-RUNTIME_ABI = 2        # firmware_c/tilt_ctl_api.h  TILT_RUNTIME_ABI (2: tilt_ctl_sizeof declared there)
-CTL_MODEL_ABI = 2      # firmware_c/tilt_ctl.h      TILT_CTL_MODEL_ABI (2: the slew-aware allocation's macros)
+RUNTIME_ABI = 3        # firmware_c/tilt_ctl_api.h  TILT_RUNTIME_ABI (3: the envelope statuses)
+CTL_MODEL_ABI = 3      # firmware_c/tilt_ctl.h      TILT_CTL_MODEL_ABI (3: the envelope: *inside, TILT_CTL_ENVELOPE, TILT_CTL_OUTSIDE_SAFE)
 TRAJ_ABI = 1           # firmware_c/tilt_traj.h     TILT_TRAJ_ABI
 MATH_ABI = 1           # firmware_c/tilt_math.h     TILT_MATH_ABI
 ABI_MACROS = {"tilt_ctl_api.h": ("TILT_RUNTIME_ABI", RUNTIME_ABI), "tilt_ctl.h": ("TILT_CTL_MODEL_ABI", CTL_MODEL_ABI),
@@ -25,7 +25,7 @@ RUNTIME_SOURCES = paths.RUNTIME_SOURCES
 RUNTIME_HEADERS = ("tilt_ctl_api.h", "tilt_ctl.h", "tilt_traj.h", "tilt_math.h")
 
 GENERATOR = "tiltctl export"
-GENERATOR_REV = 2      # bump when the emitted text changes for the same spec
+GENERATOR_REV = 3      # bump when the emitted text changes for the same spec (3: the envelope check)
 
 
 def generator_version() -> str:

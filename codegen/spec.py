@@ -13,6 +13,10 @@ import math
 
 from tiltctl.control.smc import SLEW_DPS
 
+# What the controller does when a state leaves the nets' training envelope (firmware_c/tilt_ctl_api.h):
+# "fly": the command, status TILT_OUTSIDE_ENVELOPE; "safe": the safe output, TILT_OUTSIDE_ENVELOPE_SAFE.
+OUTSIDE_POLICIES = ("fly", "safe")
+
 
 class SpecError(ValueError):
     """The spec cannot become C; ``problems`` lists every reason, each naming its field or node."""
@@ -33,6 +37,8 @@ class NetSpec:
     inputs: tuple[int, ...]   # indices into the 12-state [x, x_dot] the net reads
     n_out: int                # outputs expected (6 for a, 48 for G row-major)
     transforms: tuple[str, ...] = ()   # per input "id", "sin" or "cos" of its state (nets.input_map); () = all "id"
+    # The validity envelope: per input (lo, hi, checked), float32 bounds (tiltctl.learning.envelope); () = none
+    box: tuple[tuple[float, float, bool], ...] = ()
 
     @property
     def stateful(self) -> bool:
@@ -48,6 +54,11 @@ class ControllerSpec:
     model_meta: tuple[tuple[str, object], ...] = ()   # the model directory's scalar metadata
     kernel: str = "fast"                          # the nets' C: codegen.onnx_emit.KERNELS
     slew_dps: float = SLEW_DPS                    # the allocation's servo slew limit (deg/s); 0 = the paper's law
+    outside: str = "fly"                          # outside the nets' envelope: "fly" (flag) or "safe" (OUTSIDE_POLICIES)
+
+    @property
+    def has_envelope(self) -> bool:
+        return self.source == "nets" and all(n.box for n in self.nets)
 
     def net(self, key: str) -> NetSpec:
         return next(n for n in self.nets if n.key == key)
@@ -68,12 +79,16 @@ class ControllerSpec:
         w_max = getattr(self.params, "w_max", None)
         if not (isinstance(w_max, (int, float)) and math.isfinite(w_max) and w_max > 0):
             problems.append(f"params.w_max: expected a finite positive rotor speed (rad/s), found {w_max!r}")
+        if self.outside not in OUTSIDE_POLICIES:
+            problems.append(f"outside: expected one of {', '.join(OUTSIDE_POLICIES)}, found {self.outside!r}")
         if self.kernel not in ("fast", "reference"):
             problems.append(f"kernel: expected 'fast' or 'reference', found {self.kernel!r}")
         if self.source == "nets":
             keys = sorted(n.key for n in self.nets)
             if keys != ["G", "a"]:
                 problems.append(f"nets: expected one a-net and one G-net, found {keys}")
+            if len({bool(n.box) for n in self.nets}) > 1:
+                problems.append("nets: an envelope box for both nets or for neither, found one")
             for n in self.nets:
                 if n.plan.in_size != len(n.inputs):
                     problems.append(f"nets.{n.key}: the graph takes {n.plan.in_size} inputs, the controller "
@@ -84,6 +99,10 @@ class ControllerSpec:
                                      or set(n.transforms) - {"id", "sin", "cos"}):
                     problems.append(f"nets.{n.key}.transforms: expected one of id/sin/cos per input "
                                     f"({len(n.inputs)}), found {list(n.transforms)}")
+                if n.box and (len(n.box) != len(n.inputs) or not all(
+                        len(b) == 3 and math.isfinite(b[0]) and math.isfinite(b[1]) and b[0] <= b[1] for b in n.box)):
+                    problems.append(f"nets.{n.key}.box: expected finite (lo <= hi, checked) per input "
+                                    f"({len(n.inputs)}), found {list(n.box)}")
                 if any(not 0 <= i < 12 for i in n.inputs):
                     problems.append(f"nets.{n.key}.inputs: indices must lie in 0..11, found {list(n.inputs)}")
         elif self.nets:

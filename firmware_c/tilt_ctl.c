@@ -7,12 +7,16 @@
  *      valid = x, x_dot, ref all finite and every |x_i|, |x_dot_i| within the input range (theta's
  *      limit is the Euler envelope); when not valid, x, x_dot and ref are replaced by zeros (as the
  *      Python does), so that a stateful model still advances exactly as the Python one does;
- *   2. a, G from the model (tilt_ctl_model_affine); valid &= the model's output is finite;
+ *   2. a, G from the model (tilt_ctl_model_affine); valid &= the model's output is finite; inside =
+ *      every checked net input within its training range (the validity envelope; always true for a
+ *      model without one);
  *   3. not valid -> TILT_REJECTED_INPUT and the safe output (the law is not evaluated: its result
- *      would be discarded);
+ *      would be discarded); outside the envelope with the "safe" policy (TILT_CTL_OUTSIDE_SAFE) ->
+ *      TILT_OUTSIDE_ENVELOPE_SAFE and the safe output, likewise;
  *   4. the law; status = saturated if its saturated flag is set, else ok;
  *   5. the pivot below TILT_CTL_PIVOT_MIN (or NaN), or a command w/beta or s not finite -> singular;
- *   6. status < 0 -> the safe output (TILT_CTL_W_HOVER on every rotor, beta = 0, s = 0).
+ *   6. status < 0 -> the safe output (TILT_CTL_W_HOVER on every rotor, beta = 0, s = 0);
+ *   7. outside the envelope with the "fly" policy -> TILT_OUTSIDE_ENVELOPE (over ok and saturated).
  * Every path writes a finite command into *out. The controller state beta_hat (the slew-aware
  * allocation's servo estimate) advances once per step whatever the verdict, as the Python's does: to
  * the law's beta_next when its command is given, else by the servo rule towards the safe zero tilt.
@@ -24,8 +28,8 @@
 #include "tilt_math.h"
 #include "tilt_smc_law.h"
 
-#if TILT_RUNTIME_ABI != 2
-#error "tilt_ctl.c implements TILT_RUNTIME_ABI 2 of tilt_ctl_api.h"
+#if TILT_RUNTIME_ABI != 3
+#error "tilt_ctl.c implements TILT_RUNTIME_ABI 3 of tilt_ctl_api.h"
 #endif
 #if defined(__FAST_MATH__)
 #error "never build the control path with -ffast-math"
@@ -140,6 +144,7 @@ tilt_status_t tilt_ctl_step(tilt_ctl_t* const ctl, const tilt_ctl_in_t* const in
     float pivot = 0.0f;
     float saturated = 0.0f;
     bool valid;
+    bool inside = true;
     tilt_status_t status;
     static const float x_limits[6] = TILT_CTL_X_LIMITS;
     static const float xdot_limits[6] = TILT_CTL_XDOT_LIMITS;
@@ -167,13 +172,20 @@ tilt_status_t tilt_ctl_step(tilt_ctl_t* const ctl, const tilt_ctl_in_t* const in
         }
     }
     /* 2. a, G from the model (a stateful one advances whatever the verdict) */
-    valid = tilt_ctl_model_affine(tilt_ctl_model_state_(ctl), x, x_dot, a, g) && valid;
-    /* 3. rejected: the safe output */
+    valid = tilt_ctl_model_affine(tilt_ctl_model_state_(ctl), x, x_dot, a, g, &inside) && valid;
+    /* 3. rejected (or outside the envelope under the safe policy): the safe output */
     if (!valid) {
         tilt_ctl_safe_output(out);
         tilt_ctl_servo_to_safe_(ctl);
         return TILT_REJECTED_INPUT;
     }
+#if TILT_CTL_OUTSIDE_SAFE
+    if (!inside) {
+        tilt_ctl_safe_output(out);
+        tilt_ctl_servo_to_safe_(ctl);
+        return TILT_OUTSIDE_ENVELOPE_SAFE;
+    }
+#endif
     /* 4. the law (from beta_hat); saturated / ok */
     tilt_smc_law(x, x_dot, ref, a, g, ctl->beta_hat, &ctl->dt, w, beta, s, &pivot, &saturated, beta_next);
     status = (saturated > 0.0f) ? TILT_SATURATED : TILT_OK;
@@ -196,5 +208,6 @@ tilt_status_t tilt_ctl_step(tilt_ctl_t* const ctl, const tilt_ctl_in_t* const in
     for (int32_t i = 0; i < 6; ++i) {
         out->s[i] = s[i];
     }
-    return status;
+    /* 7. outside the envelope, flying on: flagged */
+    return inside ? status : TILT_OUTSIDE_ENVELOPE;
 }

@@ -20,12 +20,17 @@
  *   TILT_CTL_SLEW_RAD_S              rad/s: the slew rate compiled into tilt_smc_law
  *   TILT_CTL_INITIAL_BETA            rad: beta_hat after a reset (the servos' initial angle)
  *   TILT_CTL_MODEL_STATEFUL          1 when the model carries state between steps
+ *   TILT_CTL_ENVELOPE                1 when the model checks its nets' training envelope, 0 none (the
+ *                                    exact model, or a model saved without one)
+ *   TILT_CTL_OUTSIDE_SAFE            the policy outside it: 0 fly on (TILT_OUTSIDE_ENVELOPE), 1 the safe
+ *                                    output (TILT_OUTSIDE_ENVELOPE_SAFE)
  *   tilt_ctl_model_state_t           that state (an incomplete type when there is none)
  *   void tilt_ctl_model_reset(tilt_ctl_model_state_t *st)
  *   bool tilt_ctl_model_affine(tilt_ctl_model_state_t *st, const float x[6], const float x_dot[6],
- *                              float a[6], float g_colmajor[48])
+ *                              float a[6], float g_colmajor[48], bool *inside)
  *                                    a(x) and G(x) (column-major, as the law takes it); false when the
  *                                    model's output is not finite. st is NULL for a stateless model.
+ *                                    *inside: false when a net's input is outside its training range.
  */
 #ifndef TILT_CTL_H_INCLUDED
 #define TILT_CTL_H_INCLUDED
@@ -42,8 +47,9 @@ extern "C" {
 #endif
 
 /* Bump when the contract above changes; the generated model states the version it implements. */
-/* 2: the slew-aware allocation (TILT_CTL_SLEW_*, TILT_CTL_INITIAL_BETA; beta_hat in tilt_ctl_t) */
-#define TILT_CTL_MODEL_ABI 2
+/* 2: the slew-aware allocation (TILT_CTL_SLEW_*, TILT_CTL_INITIAL_BETA; beta_hat in tilt_ctl_t)
+ * 3: the validity envelope (tilt_ctl_model_affine's *inside, TILT_CTL_ENVELOPE, TILT_CTL_OUTSIDE_SAFE) */
+#define TILT_CTL_MODEL_ABI 3
 #if TILT_CTL_MODEL_GENERATED_ABI != TILT_CTL_MODEL_ABI
 #error "tilt_ctl_model.h was generated for another tilt_ctl.h (TILT_CTL_MODEL_ABI): regenerate it (tiltctl export)"
 #endif

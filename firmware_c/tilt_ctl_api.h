@@ -18,15 +18,21 @@ extern "C" {
 #endif
 
 /* Bump when any type or function below changes; generated code checks it with #error.
- * 2: tilt_ctl_sizeof declared here (every controller has always had to export it). */
-#define TILT_RUNTIME_ABI 2
+ * 2: tilt_ctl_sizeof declared here (every controller has always had to export it).
+ * 3: the validity envelope's statuses TILT_OUTSIDE_ENVELOPE and TILT_OUTSIDE_ENVELOPE_SAFE. */
+#define TILT_RUNTIME_ABI 3
 
+/* Negative: the safe output was given. Positive: a command was computed, with a flag. */
 typedef int32_t tilt_status_t;
 #define TILT_OK              0   /* command computed */
 #define TILT_SATURATED       1   /* command computed, a rotor speed clipped to w_max */
-#define TILT_REJECTED_INPUT (-1) /* input NaN/inf or outside the envelope: safe output given */
+#define TILT_OUTSIDE_ENVELOPE 2  /* command computed, but the state is outside the nets' training
+                                    envelope (export --outside fly); takes precedence over saturated */
+#define TILT_REJECTED_INPUT (-1) /* input NaN/inf or outside the input range: safe output given */
 #define TILT_SINGULAR       (-2) /* G G^T not positive definite enough: safe output given */
 #define TILT_BAD_ARGUMENT   (-3) /* NULL pointer or invalid trajectory/dt */
+#define TILT_OUTSIDE_ENVELOPE_SAFE (-4) /* state outside the nets' training envelope (export --outside
+                                           safe): safe output given */
 
 /* Reference trajectory, per axis i of x_bar = [X Y Z phi theta psi] (metres, radians, rad/s):
  *   x_d,i(t) = offset_i + amplitude_i * sin(frequency_i * t + phase_i)

@@ -86,7 +86,7 @@ def measure_nets(spec, man: dict) -> None:
 
 
 def model_spec(model_dir, *, gains=None, params: VehicleParams = NOMINAL, stateful: bool | None = None,
-               kernel: str = "fast"):
+               kernel: str = "fast", outside: str = "fly"):
     """The controller spec of a trained PDP model directory and its ONNX graphs {filename: bytes}.
     ``stateful`` (LSTM nets): export the stateful graph, so that h, c are carried between steps in
     tilt_ctl_t; default the model's own setting (False: the paper's zero-state, length-1 sequence)."""
@@ -98,18 +98,22 @@ def model_spec(model_dir, *, gains=None, params: VehicleParams = NOMINAL, statef
     st = bool(meta.get("stateful", False)) if stateful is None else bool(stateful)
     onnx_a = onnx_export.export(net_a, stateful=st and isinstance(net_a, nets.PDPLSTM))
     onnx_g = onnx_export.export(net_g, stateful=st and isinstance(net_g, nets.PDPLSTM))
-    spec = bundle.nets_spec(onnx_a, onnx_g, meta, gains=gains, params=params, kernel=kernel)
+    spec = bundle.nets_spec(onnx_a, onnx_g, meta, gains=gains, params=params, kernel=kernel, outside=outside)
     onnx_files = {f"{bundle.NET_NAMES['a']}.onnx": bytes(onnx_a), f"{bundle.NET_NAMES['G']}.onnx": bytes(onnx_g)}
     return spec, onnx_files
 
 
 def export(model_dir, out_dir, *, exact: bool = False, gains=None, params: VehicleParams = NOMINAL,
-           stateful: bool | None = None, measure: bool = True, kernel: str = "fast", gains_file=None) -> dict:
+           stateful: bool | None = None, measure: bool = True, kernel: str = "fast", gains_file=None,
+           outside: str = "fly") -> dict:
     """Generate the controller for ``model_dir`` (or, with ``exact=True``, the exact-model controller;
     ``model_dir`` is then ignored and may be None) into ``out_dir``; returns the manifest (also
     written as ``out_dir/manifest.json``, with ``out_dir`` and the ONNX files it wrote).
     ``measure``: build each net's C for the host and record its C-vs-onnxruntime error (needs gcc).
-    ``kernel``: the nets' C, "fast" or "reference" (codegen.onnx_emit.KERNELS)."""
+    ``kernel``: the nets' C, "fast" or "reference" (codegen.onnx_emit.KERNELS). ``outside``: the policy
+    beyond the model's training envelope, "fly" (flag the step) or "safe" (the safe output); a model
+    without an envelope (model.json from before envelopes) is exported without the check, and the
+    manifest's "envelope" says so."""
     out_dir = Path(out_dir)
     if gains_file is not None and gains is not None:
         raise ValueError("export: give gains or gains_file, not both")
@@ -120,7 +124,8 @@ def export(model_dir, out_dir, *, exact: bool = False, gains=None, params: Vehic
     else:
         if model_dir is None:
             raise ValueError("model_dir: a trained model directory is required unless exact=True")
-        spec, onnx_files = model_spec(model_dir, gains=gains, params=params, stateful=stateful, kernel=kernel)
+        spec, onnx_files = model_spec(model_dir, gains=gains, params=params, stateful=stateful, kernel=kernel,
+                                      outside=outside)
     files, man = bundle.generate(spec)
     if not exact:
         man["onnx_files"] = {k: runtime.sha256(v) for k, v in onnx_files.items()}

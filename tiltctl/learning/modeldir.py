@@ -5,7 +5,8 @@ Layout of a model directory (format version 1)::
     model.json   {"format": "tiltctl-model", "format_version": 1, "kind": "pdp" | "direct", "arch",
                   "stateful", "inputs": {net: [state indices]}, "params": {net: count},
                   "weights": {net: {"file", "sha256"}}, "metrics", "config", "dataset": {"meta",
-                  "sha256"}, "torch_version", "created_utc"}
+                  "sha256"}, "torch_version", "created_utc"; kind "pdp" also "envelope": each net's
+                  input range over its training split, tiltctl.learning.envelope)}
     a.pt, G.pt   (kind "pdp")     state_dicts, including the float64 scaling buffers
     direct.pt    (kind "direct")  state_dict of the direct controller
 
@@ -14,6 +15,10 @@ directory, then renamed into place (an existing directory is first renamed aside
 the swap).  An interrupted save leaves either the old directory or the new one, never a mixture; a
 leftover ``.<name>.tmp-*`` sibling may remain and is safe to delete.  model.json records the sha256 of
 every weight file, so a damaged or swapped weight file is detected on load.
+
+A "pdp" directory saved without an envelope (trained before envelopes were recorded, or saved from
+nets without training data) loads with ``meta["envelope"]`` absent: the export then compiles no
+envelope check and its manifest says why (``tiltctl export``); a malformed envelope is refused.
 
 Every problem on load raises ``ModelDirError`` (a ValueError) naming the file and what to do.
 """
@@ -32,6 +37,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from tiltctl.learning import envelope as envelope_mod
 from tiltctl.learning.nets import A_INPUTS, G_INPUTS, ARCHS, INPUT_MODES, count_params, input_map, make_pdp
 
 FORMAT = "tiltctl-model"
@@ -117,8 +123,9 @@ def _common_meta(kind, arch, stateful, metrics, config, dataset_meta, dataset_sh
 
 
 def save_pdp(out_dir, net_a, net_G, *, arch: str, stateful: bool = False, metrics=None, config=None,
-             dataset_meta=None, dataset_sha256=None) -> Path:
-    """Write a "pdp" model directory (a.pt, G.pt, model.json) atomically; returns its path."""
+             dataset_meta=None, dataset_sha256=None, envelope: dict | None = None) -> Path:
+    """Write a "pdp" model directory (a.pt, G.pt, model.json) atomically; returns its path.
+    ``envelope``: the training inputs' range (tiltctl.learning.envelope.record), or None (no check)."""
     if arch not in ARCHS:
         raise ValueError(f"arch: expected one of {ARCHS}, found {arch!r}")
     meta = _common_meta("pdp", arch, stateful, metrics, config, dataset_meta, dataset_sha256)
@@ -128,6 +135,10 @@ def save_pdp(out_dir, net_a, net_G, *, arch: str, stateful: bool = False, metric
     meta["input_map"] = {w: [list(p) for p in input_map(w, mode)] for w in ("a", "G")}
     meta["outputs"] = {"a": "a (6)", "G": "G (6x8) row-major, 48"}
     meta["params"] = {"a": count_params(net_a), "G": count_params(net_G)}
+    if envelope is not None:
+        if envelope_mod.check(envelope)["input_mode"] != mode:
+            raise ValueError(f"envelope: recorded for input mode {envelope['input_mode']!r}, the G-net's is {mode!r}")
+        meta["envelope"] = envelope
     files = {"a": (PDP_FILES["a"], _state_bytes(net_a)), "G": (PDP_FILES["G"], _state_bytes(net_G))}
     return _write_dir(out_dir, files, meta)
 
@@ -218,6 +229,13 @@ def load_pdp(model_dir):
     mode = meta.get("input_mode", "paper")              # directories from before issue 12: the paper's
     if mode not in INPUT_MODES:
         raise ModelDirError(f"{d / MODEL_JSON}: input_mode {mode!r}, expected one of {INPUT_MODES}; re-run training")
+    if meta.get("envelope") is not None:
+        try:
+            if envelope_mod.check(meta["envelope"])["input_mode"] != mode:
+                raise envelope_mod.EnvelopeError(f"envelope.input_mode {meta['envelope']['input_mode']!r} differs "
+                                                 f"from the model's {mode!r}")
+        except envelope_mod.EnvelopeError as exc:
+            raise ModelDirError(f"{d / MODEL_JSON}: {exc}; re-run training") from None
     nets = {}
     for which in ("a", "G"):
         nets[which] = make_pdp(arch, which, mode)

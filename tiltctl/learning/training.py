@@ -69,7 +69,7 @@ import time
 import numpy as np
 import torch
 
-from tiltctl.learning import modeldir
+from tiltctl.learning import envelope, modeldir
 from tiltctl.vehicle.model import STATE_NAMES
 from tiltctl.learning.nets import (A_INPUTS, DEFAULT_INPUT_MODE, G_INPUTS, ARCHS, count_params, input_features,
                                    make_pdp)
@@ -456,13 +456,15 @@ def train_pdp(arch: str, dataset, out_dir=None, *, seed: int = 0, targets: str =
                         "initial_validation": f["initial_val_loss"]} for w, f in fits.items()},
         "config": dict(cfg, threads=nthreads,
                        ignored_inputs={w: [INPUT_NAMES[w][i] for i in n.ignored_inputs] for w, n in nets.items()}),
+        # the validity envelope: each net's input range over the split it was trained on (envelope.py)
+        "envelope": envelope.record({w: xin[w]["train"] for w in nets}, cfg["inputs"]),
     }
     if out_dir is not None:
         config = dict(result["config"], seed=seed, targets=targets, half_data=half_data, stateful=stateful,
                       quick=quick)
         metrics = {k: result[k] for k in ("mae", "epochs", "wall_s", "best_epoch", "n_samples")}
         modeldir.save_pdp(out_dir, nets["a"], nets["G"], arch=arch, stateful=stateful, metrics=metrics,
-                          config=config, dataset_meta=dict(getattr(dataset, "meta", {}) or {}),
+                          config=config, envelope=result["envelope"], dataset_meta=dict(getattr(dataset, "meta", {}) or {}),
                           dataset_sha256=dataset_hash(dataset))
         result["out_dir"] = str(out_dir)
     return result

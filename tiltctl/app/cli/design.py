@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 from tiltctl.app.cli.common import (CliError, add_command, add_flight_args, flight_setup, positive_arg,
@@ -152,8 +153,13 @@ def cmd_export(args) -> dict:
                        "exact-model controller")
     name = "exact" if args.exact else Path(args.model).resolve().name
     out = Path(args.out) if args.out else build_path("gen", name)
+    if args.exact and args.outside is not None:
+        raise CliError("--outside applies to a PDP model (the exact-model controller has no envelope)")
     man = export(None if args.exact else args.model, out, exact=args.exact, kernel=args.kernel,
-                 gains_file=load_gains(args.gains))
+                 gains_file=load_gains(args.gains), outside=args.outside or "fly")
+    if not args.exact and not man["envelope"]["checked"]:
+        print(f"warning: {args.model}: {man['envelope']['reason']}; exported without an envelope check",
+              file=sys.stderr)
     if not args.json:
         print(f"wrote {len(man['written'])} files to {out}")
         for k in ("flash_const_bytes", "ram_bytes"):
@@ -281,5 +287,9 @@ def register(sub) -> None:
                    help="the nets' C: fmaf chains, VLDM blocks and table activations (fast, default), or "
                         "the op-by-op kernel of before (reference)")
     p.add_argument("--out", metavar="DIR", help="output directory (default build/gen/<model name>)")
+    p.add_argument("--outside", choices=("fly", "safe"), default=None,
+                   help="beyond the nets' training envelope (model.json's per-input range, checked every step): "
+                        "fly on and flag the step, status TILT_OUTSIDE_ENVELOPE (fly, default), or give "
+                        "tilt_ctl_safe_output, status TILT_OUTSIDE_ENVELOPE_SAFE (safe)")
     p.add_argument("--gains", metavar="FILE", help="compile these SMC gains (and w_max) in instead of the defaults "
                    "(format: README, 'Gains files'); recorded in manifest.json and covered by the banners' spec hash")

@@ -1,0 +1,188 @@
+"""The validity envelope: recorded by training, compiled into the C, flagged by the C and the Python
+SMC alike on every step, under both policies (fly on and flag; the safe output).
+
+Real parts: gcc-built SIL libraries of exported controllers (untrained nets, an envelope from states
+drawn in a box), the Python SMC with the same nets (tiltctl.learning.pdp_source) and the same box.
+"""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from codegen import bundle
+from hil.sil import SilController
+from tiltctl.app import controllers, export
+from tiltctl.control import smc
+from tiltctl.learning import envelope, modeldir, nets, pdp_source
+from tiltctl.vehicle import trajectory
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from random_nets import make_net  # noqa: E402
+
+DT = 1e-3
+# The training states: a box around maneuver 3's attitudes and rates (the envelope is what it spans).
+SPAN = np.array([1, 1, 1, .25, .25, 1.5, 1, 1, 1, .4, .4, .6])
+
+
+def _envelope(mode: str, n: int = 400, seed: int = 0) -> dict:
+    x = np.random.default_rng(seed).uniform(-1, 1, (n, 12)) * SPAN
+    return envelope.record({w: nets.input_features(w, mode, x) for w in ("a", "G")}, mode)
+
+
+def _model(tmp: Path, arch: str = "mlp", mode: str = "paper", env="record") -> Path:
+    a, g = make_net(arch, "a", 1), make_net(arch, "G", 2)
+    if mode != "paper":
+        g = nets.make_pdp(arch, "G", mode)
+        g.set_scaling(np.random.default_rng(3).normal(0, 1, (100, g.n_in)), np.random.default_rng(4).normal(0, 1, (100, 48)))
+        g.eval()
+    return modeldir.save_pdp(tmp / f"model-{arch}-{mode}", a, g, arch=arch,
+                             envelope=_envelope(mode) if env == "record" else env)
+
+
+def _states(n: int, seed: int = 1):
+    """States half inside the training box, half beyond it (1.6x the span), float32-exact."""
+    rng = np.random.default_rng(seed)
+    scale = np.where(np.arange(n)[:, None] % 2 == 0, 0.8, 1.6) * SPAN
+    x = (rng.uniform(-1, 1, (n, 12)) * scale).astype(np.float32).astype(np.float64)
+    tr = trajectory.maneuver(3)
+    ks = np.arange(n) * 3
+    ref = np.stack([tr.evaluate((np.float32(k) * np.float32(DT)).astype(float)) for k in ks])
+    return tr, ks, ref, x
+
+
+def _traj(tr):
+    return {f: np.asarray(getattr(tr, f)) for f in ("amplitude", "frequency", "phase", "offset")}
+
+
+def _fly_both(mdir: Path, gen: Path, outside: str, n: int = 200):
+    """(C statuses, Python statuses, C outputs, the states) on the same states, step by step."""
+    ctl = SilController(gen)
+    tr, ks, ref, x = _states(n)
+    assert ctl.init(_traj(tr), DT) == 0
+    py = smc.SMC(source=controllers.neural_source(mdir, outside=outside))
+    py.reset(1)
+    st_c, st_py, outs = [], [], []
+    for i, k in enumerate(ks):
+        st, w, beta, _ = ctl.step(int(k), x[i, :6], x[i, 6:])
+        _, s_py, _ = py.command(x[i:i + 1], ref[i:i + 1])
+        st_c.append(st)
+        st_py.append(int(s_py[0]))
+        outs.append((w, beta))
+    return np.array(st_c), np.array(st_py), outs, x
+
+
+@pytest.mark.parametrize("arch, mode", [("mlp", "paper"), ("lstm", "wrap")])
+def test_training_records_envelope(tmp_path, arch, mode):
+    """train_pdp writes each net's input range over its training split into model.json (both nets,
+    MLP and LSTM, both input modes); the a-net's psi is recorded but not checked."""
+    from tiltctl.learning import training
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+    from test_training import synthetic_dataset
+    data = synthetic_dataset(n=(300, 60, 60))
+    res = training.train_pdp(arch, data, tmp_path / "m", quick=True, progress=False, max_epochs=1, inputs=mode,
+                             half_data=False)
+    meta = json.loads((tmp_path / "m" / "model.json").read_text())
+    env = meta["envelope"]
+    assert env == json.loads(json.dumps(res["envelope"])) and env["input_mode"] == mode
+    assert env["n_samples"] == 300 and env["split"] == "train"
+    for w in ("a", "G"):
+        f = nets.input_features(w, mode, data.splits["train"]["x"])
+        assert env["nets"][w]["lo"] == [float(v) for v in f.min(0)]
+        assert env["nets"][w]["hi"] == [float(v) for v in f.max(0)]
+        assert env["nets"][w]["inputs"] == envelope.input_names(w, mode)
+    assert env["nets"]["a"]["checked"] == [True, True, False, True, True, True]
+    assert all(env["nets"]["G"]["checked"])
+    # every training state is inside its own envelope, in float64 and in the C's float32 bounds
+    assert not envelope.Envelope(env).outside(data.splits["train"]["x"]).any()
+
+
+@pytest.mark.parametrize("outside", ["fly", "safe"])
+def test_c_and_python_flag_the_same_steps(tmp_path, outside):
+    """The C (SIL) and the Python SMC give the same status on every step, inside and outside the box:
+    TILT_OUTSIDE_ENVELOPE (2) flying on, or TILT_OUTSIDE_ENVELOPE_SAFE (-4) with the safe output."""
+    mdir = _model(tmp_path)
+    gen = tmp_path / "gen"
+    man = export.export(mdir, gen, measure=False, outside=outside)
+    assert man["envelope"]["checked"] and man["envelope"]["policy"] == outside
+    assert f"#define TILT_CTL_OUTSIDE_SAFE {int(outside == 'safe')}" in (gen / "tilt_ctl_model.h").read_text()
+    st_c, st_py, outs, x = _fly_both(mdir, gen, outside)
+    assert np.array_equal(st_c, st_py), np.flatnonzero(st_c != st_py)[:10]
+    flag = smc.STATUS_OUTSIDE if outside == "fly" else smc.STATUS_OUTSIDE_SAFE
+    expect = envelope.Envelope(json.loads((mdir / "model.json").read_text())["envelope"]).outside(x)
+    assert np.array_equal(st_c == flag, expect)
+    assert 20 < expect.sum() < len(expect) - 20          # both kinds of step were flown
+    safe_w = SilController(gen).safe_output()[0]
+    flown = [np.array_equal(w, safe_w) for (w, _), s in zip(outs, st_c) if s == flag]
+    assert all(flown) if outside == "safe" else not any(flown)
+
+
+def test_flipped_bound_is_caught(tmp_path):
+    """The comparison above catches a C box that is not the model's: one lower bound moved to the
+    upper one in the generated C flags steps the Python does not."""
+    mdir = _model(tmp_path)
+    gen = tmp_path / "gen"
+    export.export(mdir, gen, measure=False)
+    src = gen / "tilt_ctl_model.c"
+    text = src.read_text()
+    lo = text.split("tilt_ctl_model_a_lo[TILT_NN_PDP_A_IN] = {")[1].split(",")[0]
+    hi = text.split("tilt_ctl_model_a_hi[TILT_NN_PDP_A_IN] = {")[1].split(",")[0]
+    src.chmod(0o644)
+    src.write_text(text.replace(f"tilt_ctl_model_a_lo[TILT_NN_PDP_A_IN] = {{{lo},",
+                                f"tilt_ctl_model_a_lo[TILT_NN_PDP_A_IN] = {{{hi},", 1))
+    st_c, st_py, _, _ = _fly_both(mdir, gen, "fly")
+    assert not np.array_equal(st_c, st_py)
+
+
+def test_manifest_records_the_box_and_its_hash(tmp_path):
+    mdir = _model(tmp_path)
+    spec = export.model_spec(mdir)[0]
+    files, man = bundle.generate(spec)
+    env = envelope.Envelope(json.loads((mdir / "model.json").read_text())["envelope"])
+    assert man["envelope"]["boxes"]["G"]["lo"] == env.bounds32["G"][0]
+    assert man["envelope"]["boxes"]["a"]["checked"][2] is False
+    assert "3.40282347e+38f" in files["tilt_ctl_model.c"]          # the unchecked psi of the a-net
+    # float32 bounds rounded outward: never inside the float64 range
+    raw = env.data["nets"]["G"]
+    assert all(b <= r for b, r in zip(env.bounds32["G"][0], raw["lo"]))
+    assert all(b >= r for b, r in zip(env.bounds32["G"][1], raw["hi"]))
+    # another box or another policy is another controller: another spec hash
+    (tmp_path / "b").mkdir()
+    mdir2 = _model(tmp_path / "b", env=_envelope("paper", seed=5))
+    assert bundle.generate(export.model_spec(mdir2)[0])[1]["spec_sha256"] != man["spec_sha256"]
+    assert bundle.generate(export.model_spec(mdir, outside="safe")[0])[1]["spec_sha256"] != man["spec_sha256"]
+
+
+def test_model_without_envelope_exports_unchecked(tmp_path):
+    """A model directory from before envelopes: exported without the check, said so in the manifest
+    and the header; it flies with no outside status. The exact controller has none either."""
+    mdir = _model(tmp_path, env=None)
+    gen = tmp_path / "gen"
+    man = export.export(mdir, gen, measure=False)
+    assert man["envelope"]["checked"] is False and "no training envelope" in man["envelope"]["reason"]
+    assert "#define TILT_CTL_ENVELOPE 0" in (gen / "tilt_ctl_model.h").read_text()
+    st_c, st_py, _, _ = _fly_both(mdir, gen, "fly", n=60)
+    assert np.array_equal(st_c, st_py) and not np.isin(st_c, (2, -4)).any()
+    ex = export.export(None, tmp_path / "exact", exact=True)
+    assert ex["envelope"]["checked"] is False and "exact-model" in ex["envelope"]["reason"]
+
+
+def test_malformed_envelope_is_refused(tmp_path):
+    mdir = _model(tmp_path)
+    meta = json.loads((mdir / "model.json").read_text())
+    meta["envelope"]["nets"]["G"]["lo"][1] = meta["envelope"]["nets"]["G"]["hi"][1] + 1.0   # crossed
+    (mdir / "model.json").write_text(json.dumps(meta))
+    with pytest.raises(modeldir.ModelDirError, match="envelope.nets.G input 1"):
+        modeldir.load_pdp(mdir)
+    with pytest.raises(envelope.EnvelopeError):
+        modeldir.save_pdp(tmp_path / "x", make_net("mlp", "a"), make_net("mlp", "G"), arch="mlp",
+                          envelope=meta["envelope"])
+
+
+def test_stateful_lstm_source_carries_the_envelope(tmp_path):
+    mdir = _model(tmp_path, "lstm")
+    src = controllers.neural_source(mdir, stateful=True)
+    assert isinstance(src, pdp_source.PDPSource) and src.envelope is not None
