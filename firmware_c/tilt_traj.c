@@ -8,8 +8,8 @@
 #if TILT_MATH_ABI != 1
 #error "tilt_traj.c was written against TILT_MATH_ABI 1"
 #endif
-#if TILT_RUNTIME_ABI != 2
-#error "tilt_traj.c was written against TILT_RUNTIME_ABI 2"
+#if TILT_RUNTIME_ABI != 3
+#error "tilt_traj.c was written against TILT_RUNTIME_ABI 3"
 #endif
 
 float tilt_traj_time(const uint32_t step, const float dt)

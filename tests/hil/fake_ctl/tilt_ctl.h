@@ -10,8 +10,8 @@
 
 #include "tilt_ctl_api.h"
 
-#if TILT_RUNTIME_ABI != 2
-#error "tests/hil/fake_ctl implements TILT_RUNTIME_ABI 2 of tilt_ctl_api.h"
+#if TILT_RUNTIME_ABI != 3
+#error "tests/hil/fake_ctl implements TILT_RUNTIME_ABI 3 of tilt_ctl_api.h"
 #endif
 
 #ifdef __cplusplus
