@@ -28,16 +28,22 @@ def is_stateful(ctrl) -> bool:
     return bool(getattr(getattr(ctrl, "source", None), "stateful", False))
 
 
-def neural_source(model_dir, stateful: bool | None = None):
+def neural_source(model_dir, stateful: bool | None = None, outside: str = "fly"):
     """The PDP of a model directory as a dynamics source: inlined CasADi nets for the paper's
-    stateless nets, the float64 engine with carried state for the stateful LSTM variant."""
+    stateless nets, the float64 engine with carried state for the stateful LSTM variant. The source
+    carries the model's validity envelope (None for a model without one) and the policy beyond it
+    (``outside``: "fly" flags the step, "safe" gives the safe output), which the SMC applies."""
     from tiltctl.learning.casadi_nets import SymbolicPDPSource    # torch: imported only when flown
+    from tiltctl.learning.envelope import Envelope
     from tiltctl.learning.modeldir import load_pdp
     from tiltctl.learning.pdp_source import PDPSource
     net_a, net_g, meta = load_pdp(model_dir)
     if stateful if stateful is not None else meta.get("stateful", False):
-        return PDPSource(net_a, net_g, stateful=True, meta=meta)
-    return SymbolicPDPSource(net_a, net_g, f"pdp-{meta['arch']}")
+        src = PDPSource(net_a, net_g, stateful=True, meta=meta)
+    else:
+        src = SymbolicPDPSource(net_a, net_g, f"pdp-{meta['arch']}")
+    src.envelope, src.outside = Envelope.from_meta(meta), outside
+    return src
 
 
 def resolve(controller: str, net: str | None = None, model_dir=None) -> tuple[str | None, Path | None]:

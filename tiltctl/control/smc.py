@@ -38,7 +38,10 @@ from tiltctl.common.jit import BatchedCall, compiled
 from tiltctl.vehicle.params import NOMINAL, VehicleParams
 
 STATUS_OK, STATUS_SATURATED, STATUS_REJECTED, STATUS_SINGULAR = 0, 1, -1, -2
-STATUS_NAMES = {0: "ok", 1: "saturated", -1: "rejected-input", -2: "singular"}
+# Outside the source's validity envelope (its training data's range): flying on, or the safe output.
+STATUS_OUTSIDE, STATUS_OUTSIDE_SAFE = 2, -4
+STATUS_NAMES = {0: "ok", 1: "saturated", -1: "rejected-input", -2: "singular", 2: "outside-envelope",
+                -4: "outside-envelope-safe"}
 PIVOT_MIN = 1e-6    # on the unit-diagonal Gram matrix; ~1/cond^2 of the row-scaled G
 # The slew limit the allocation assumes (deg/s): the challenged plant's servo (MODEL.md 7a, "0.4 s per
 # 60 deg").  Issue 12's measurements: with it, 0/1000 (maneuver 5) and 0/200 (maneuvers 1-4) challenged
@@ -241,6 +244,10 @@ class SMC:
         self.safe_u = np.r_[[params.w_hover] * 4, [0.0] * 4]
         self._g_level = model.affine(np.zeros(12), params)[1]   # stand-in G for rejected rows
         self._limits = np.array(model.STATE_LIMITS)
+        # A learned source may carry its training envelope (tiltctl.learning.envelope) and the policy
+        # beyond it ("fly": flagged, "safe": the safe output), as firmware_c/tilt_ctl.c applies them.
+        self._envelope = getattr(self.source, "envelope", None)
+        self._outside_safe = getattr(self.source, "outside", "fly") == "safe"
 
     @property
     def name(self) -> str:
@@ -303,6 +310,12 @@ class SMC:
         singular = valid & ~(out[:, PACK["pivot"]] >= PIVOT_MIN)
         singular |= valid & ~(np.isfinite(u).all(axis=1) & np.isfinite(s).all(axis=1))
         status[singular] = STATUS_SINGULAR
+        if self._envelope is not None:
+            outside = valid & self._envelope.outside(xs)
+            if self._outside_safe:
+                status[outside] = STATUS_OUTSIDE_SAFE
+            else:
+                status[outside & (status >= 0)] = STATUS_OUTSIDE
         status[~valid] = STATUS_REJECTED
         unsafe = status < 0
         u[unsafe] = self.safe_u

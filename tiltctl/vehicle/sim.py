@@ -66,7 +66,7 @@ def simulate(controller, trajectories: list[Sinusoid], seeds: list[int], duratio
     err_sum = np.zeros((b, 6))
     max_beta = np.zeros(b)
     max_w = np.zeros(b)
-    codes = (-2, -1, 0, 1)                      # the controllers' status codes (tiltctl.smc)
+    codes = (-4, -2, -1, 0, 1, 2)               # the controllers' status codes (tiltctl.control.smc.STATUS_NAMES)
     status_counts = np.zeros((b, len(codes)), dtype=np.int64)
     # All flights' references in one vectorised evaluation per step.
     amp, nu, ph, off = (np.stack([tr.arrays()[i] for tr in trajectories]) for i in range(4))
