@@ -58,7 +58,7 @@ void tilt_fw_send_status(tilt_fw_t *const fw, const uint32_t now_ms)
     const tilt_link_stats_t *const s = &fw->stats;
     (void)mavlink_msg_tilt_status_pack(TILT_FW_SYSID, TILT_FW_COMPID, &msg, s->frames_ok, s->bad_crc,
                                        s->unknown_id, s->out_of_order, s->repeats, s->failsafe_count,
-                                       fw->last_step, s->parse_errors, now_ms);
+                                       fw->last_step, s->parse_errors, now_ms, s->outside_envelope);
     send_msg(&msg);
 }
 
@@ -169,6 +169,9 @@ static void handle_step(tilt_fw_t *const fw, const mavlink_message_t *const msg,
     const uint32_t cost = tilt_board_cost(c0);
 
     fw->stats.steps++;
+    if ((st == TILT_OUTSIDE_ENVELOPE) || (st == TILT_OUTSIDE_ENVELOPE_SAFE)) {
+        fw->stats.outside_envelope++;
+    }
     fw->last_status = st;
     fw->last_cost = cost;
     fw->last_step = step;

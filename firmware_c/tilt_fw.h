@@ -107,6 +107,7 @@ typedef struct {
     uint32_t failsafe_count; /* failsafe entries: watchdog timeouts and uploads in flight */
     uint32_t parse_errors;   /* bytes dropped by the parser or skipped between frames */
     uint32_t steps;          /* tilt_ctl_step calls */
+    uint32_t outside_envelope; /* tilt_ctl_step calls outside the nets' training envelope (status 2 or -4) */
 } tilt_link_stats_t;
 
 typedef struct {

@@ -4,6 +4,11 @@ What is compared is the 32-bit pattern of every field: the float32 rotor speeds 
 angles beta0..beta3 (so -0.0 != +0.0 and two NaNs are equal only with the same payload) and the
 step's status (tilt_status_t, an int32). No tolerance anywhere. The first mismatch in step order
 names its step and field.
+
+The validity envelope's flag is part of the status (TILT_OUTSIDE_ENVELOPE 2, TILT_OUTSIDE_ENVELOPE_SAFE
+-4: firmware_c/tilt_ctl_api.h), so a step flagged on one side and not on the other is a mismatch like
+any other. ``envelope_counts`` counts the flagged steps of a run and checks them against the firmware's
+own counter (TILT_STATUS.outside_envelope).
 """
 from __future__ import annotations
 
@@ -11,6 +16,7 @@ import numpy as np
 
 FLOAT_FIELDS = tuple([f"w{i}" for i in range(4)] + [f"beta{i}" for i in range(4)])
 OUTPUT_FIELDS = FLOAT_FIELDS + ("status",)
+OUTSIDE_STATUSES = (2, -4)      # TILT_OUTSIDE_ENVELOPE (flying on), TILT_OUTSIDE_ENVELOPE_SAFE
 
 
 def as_bits(a) -> np.ndarray:
@@ -79,3 +85,19 @@ def outputs_matrix(result) -> np.ndarray:
 def compare_runs(a, b) -> dict:
     """compare_bits on the whole command of every step of two runs: w, beta and status."""
     return compare_bits(outputs_matrix(a), outputs_matrix(b), OUTPUT_FIELDS)
+
+
+def envelope_counts(result) -> dict:
+    """The steps of a run (a LockstepResult) whose status says the state was outside the training
+    envelope, their fraction, and the target's own count of them (TILT_STATUS.outside_envelope after
+    the run, less the one before it when there is one; None for the in-process SIL, which has no
+    firmware) with ``outside_envelope_match``: the two counts agree (None when there is no target count)."""
+    status = np.asarray(_field(result, "status")).astype(np.int32)
+    n = int(np.isin(status, OUTSIDE_STATUSES).sum())
+    after = getattr(result, "link_status", None) or {}
+    before = (getattr(result, "recoveries", None) or {}).get("target_before") or {}
+    target = None
+    if "outside_envelope" in after:
+        target = int(after["outside_envelope"]) - int(before.get("outside_envelope", 0))
+    return {"outside_envelope_steps": n, "outside_envelope_fraction": n / len(status) if len(status) else 0.0,
+            "outside_envelope_target": target, "outside_envelope_match": None if target is None else target == n}

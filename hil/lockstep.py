@@ -27,6 +27,7 @@ from typing import Callable
 import numpy as np
 
 from hil import protocol
+from hil.compare import envelope_counts
 from hil.errors import TargetError, tail
 from tiltctl.common.tlog import TlogWriter
 
@@ -76,7 +77,7 @@ class LockstepResult:
 
     def summary(self) -> dict:
         c = self.cost.astype(np.float64)
-        return {"target": self.target, "steps": self.steps, "wall_s": self.wall_s,
+        return {"target": self.target, "steps": self.steps, "wall_s": self.wall_s, **envelope_counts(self),
                 "steps_per_s": self.steps_per_s, "retries": self.retries, "stale": self.stale,
                 "bad_frames": self.bad_frames, "recoveries": self.recoveries, "cost_unit": self.cost_unit,
                 "cost_max": int(c.max()) if c.size else None,

@@ -12,7 +12,8 @@
     TILT_TRAJ_ACK   12 B payload ->  24 B frame  (once per run)
     TILT_STEP_IN    52 B payload ->  64 B frame  (host -> target, every step)
     TILT_STEP_OUT   41 B payload ->  53 B frame  (target -> host, every step)
-    TILT_STATUS     36 B payload ->  48 B frame  (periodic / on request / on failsafe)
+    TILT_STATUS     40 B payload ->  52 B frame  (periodic / on request / on failsafe; 36 B before the
+                                                  outside_envelope extension)
   A 1 kHz loop over a 921600-baud UART (8N1: 92 bytes per ms each way) fits: 64 B in, 53 B out per ms.
 -->
 <mavlink>
@@ -59,7 +60,7 @@
       <field type="float[4]" name="w" units="rad/s">Rotor speeds.</field>
       <field type="float[4]" name="beta" units="rad">Hedral angles.</field>
       <field type="uint32_t" name="cost">Cost of tilt_ctl_step as measured by the target, unit in TILT_TRAJ_ACK.cost_unit.</field>
-      <field type="int8_t" name="status">Controller status (tilt_status_t of tilt_ctl_api.h: 1 saturated, 0 ok, -1 rejected input, -2 singular, -3 bad argument) or a firmware status: -10 failsafe (no valid input within the timeout; the command is tilt_ctl_safe_output, step echoes the last valid step, cost 0).</field>
+      <field type="int8_t" name="status">Controller status (tilt_status_t of tilt_ctl_api.h: 2 outside the training envelope (flying on), 1 saturated, 0 ok, -1 rejected input, -2 singular, -3 bad argument, -4 outside the training envelope (safe output)) or a firmware status: -10 failsafe (no valid input within the timeout; the command is tilt_ctl_safe_output, step echoes the last valid step, cost 0).</field>
     </message>
     <message id="42504" name="TILT_STATUS">
       <description>Link statistics (target -> host): periodic with HEARTBEAT, on failsafe entry, and on MAV_CMD_REQUEST_MESSAGE. Counters only ever increase (wrap at 2^32).</description>
@@ -72,6 +73,8 @@
       <field type="uint32_t" name="last_step">Last step run.</field>
       <field type="uint32_t" name="parse_errors">Bytes the parser dropped (bad length, bad flags).</field>
       <field type="uint32_t" name="millis" units="ms">Board clock.</field>
+      <extensions/>
+      <field type="uint32_t" name="outside_envelope">Steps whose status was TILT_OUTSIDE_ENVELOPE (2) or TILT_OUTSIDE_ENVELOPE_SAFE (-4): the state outside the nets' training envelope (tilt_ctl_api.h).</field>
     </message>
   </messages>
 </mavlink>

@@ -1,0 +1,98 @@
+"""The validity envelope through the harness: a flight that leaves the nets' training envelope shows
+the same per-step status (TILT_OUTSIDE_ENVELOPE) in SIL, on the host firmware and on the M4F under
+QEMU, bit for bit, and the firmware's own TILT_STATUS counter agrees with the steps flagged.
+
+Real parts: an exported controller (untrained MLP nets, an envelope narrower than the flight), gcc,
+arm-none-eabi-gcc, qemu-system-arm, pymavlink.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hil.compare import envelope_counts
+from hil.plant_link import PlantLink, traj_dict
+from hil.targets import run_target
+from hil_support import require_tool
+from tiltctl.app import export
+from tiltctl.learning import envelope, modeldir, nets
+from tiltctl.vehicle.plant import Challenges
+from tiltctl.vehicle.trajectory import maneuver
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "codegen"))
+from random_nets import make_net  # noqa: E402
+
+DT = 1e-3
+STEPS = 600
+# The training states of the envelope: a box the flight's attitude rates leave within its first
+# few hundred steps (maneuver 5 starts with the reference's velocity).
+SPAN = np.array([1, 1, 1, .05, .05, 1.0, 1, 1, 1, .02, .02, .05])
+
+
+def _model(tmp: Path, span=SPAN) -> Path:
+    x = np.random.default_rng(0).uniform(-1, 1, (300, 12)) * span
+    env = envelope.record({w: nets.input_features(w, "paper", x) for w in ("a", "G")}, "paper")
+    return modeldir.save_pdp(tmp / "pdp-mlp", make_net("mlp", "a", 1), make_net("mlp", "G", 2), arch="mlp",
+                             envelope=env)
+
+
+@pytest.fixture(scope="module")
+def gens(tmp_path_factory):
+    for tool in ("gcc", "make", "arm-none-eabi-gcc", "qemu-system-arm"):
+        require_tool(tool)
+    tmp = tmp_path_factory.mktemp("envelope_hil")
+    model = _model(tmp)
+    fly, safe, wide = tmp / "gen-fly", tmp / "gen-safe", tmp / "gen-wide"
+    export.export(model, fly, measure=False)
+    export.export(model, safe, measure=False, outside="safe")
+    (tmp / "w").mkdir()
+    export.export(_model(tmp / "w", SPAN * 40), wide, measure=False)
+    return {"fly": fly, "safe": safe, "wide": wide}
+
+
+def _fly(target, gen, reference=None, firmware_gen=None):
+    traj = maneuver(5)
+    return run_target(target, gen, traj_dict(traj), DT, STEPS, lambda: PlantLink(traj, Challenges(), 1, DT),
+                      np.zeros(6, np.float32), np.zeros(6, np.float32), reference=reference,
+                      firmware_gen_dir=firmware_gen)
+
+
+@pytest.mark.parametrize("policy, flag", [("fly", 2), ("safe", -4)])
+def test_outside_steps_bit_exact_and_counted_on_host_and_m4f(gens, policy, flag):
+    sil = _fly("sil", gens[policy])
+    n = sil["outside_envelope_steps"]
+    status = sil["result"].status
+    assert 0 < n < STEPS and n == int((status == flag).sum()), (n, np.unique(status, return_counts=True))
+    assert sil["outside_envelope_fraction"] == n / STEPS and sil["outside_envelope_target"] is None
+    for target in ("host", "m4f"):
+        out = _fly(target, gens[policy], reference=sil["reference"])
+        assert out["bit_exact"] is True, (target, out["first_mismatch"])
+        assert out["outside_envelope_steps"] == n, target
+        assert out["outside_envelope_target"] == n and out["outside_envelope_match"] is True, (target, out["link_status"])
+
+
+def test_a_flag_only_one_side_raises_is_a_mismatch(gens):
+    """The firmware built from the same nets with a box wide enough never to flag: the commands are
+    the same bits (fly policy), only the status differs, and the comparison fails on it."""
+    sil = _fly("sil", gens["fly"])
+    out = _fly("host", gens["fly"], reference=sil["reference"], firmware_gen=gens["wide"])
+    assert out["bit_exact"] is False and out["first_mismatch"]["field"] == "status"
+    assert out["mismatches"] == sil["outside_envelope_steps"]
+    assert out["outside_envelope_steps"] == 0 and out["outside_envelope_match"] is True
+
+
+def test_a_dropped_count_is_a_mismatch(gens):
+    """envelope_counts against a TILT_STATUS that lost one count (as a firmware that did not count a
+    step would report): outside_envelope_match is False, which fails the hil verdict."""
+    from tiltctl.app.hil_run import link_verdict
+    sil = _fly("sil", gens["fly"])
+    out = _fly("host", gens["fly"], reference=sil["reference"])
+    res = out["result"]
+    res.link_status = dict(res.link_status, outside_envelope=res.link_status["outside_envelope"] - 1)
+    counts = envelope_counts(res)
+    assert counts["outside_envelope_match"] is False
+    failed = link_verdict({**out, **counts})
+    assert any("outside the envelope" in f for f in failed), failed
