@@ -38,7 +38,7 @@ import numpy as np
 from hil.boards import BOARDS
 from hil.build import build_firmware
 from hil.faults import FaultyTransport, reconcile
-from hil.compare import compare_runs
+from hil.compare import compare_runs, envelope_counts
 from hil.errors import TargetError, tail
 from hil.lockstep import Link, LockstepResult, StepOut, run_lockstep
 from hil.sil import SilController, run_sil
@@ -137,7 +137,7 @@ def run_target(target: str, gen_dir: Path, traj: dict, dt: float, n_steps: int, 
             "step_instructions_max": int(c.max()) if instr else None,
             "step_instructions_median": float(np.median(c)) if instr else None,
             "cost_unit": res.cost_unit, "retries": res.retries, "stale": res.stale,
-            "recoveries": res.recoveries, "link_status": res.link_status,
+            "recoveries": res.recoveries, "link_status": res.link_status, **envelope_counts(res),
             "board_messages": res.extra.get("board_messages", []), **faults, **rt,
             "result": res, "reference": sil}
 

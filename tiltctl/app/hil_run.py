@@ -118,7 +118,11 @@ def python_design(art: ControllerArtefact, source: str):
         return controllers.make("smc")
     if source == "exported":
         return None
-    return controllers.SMC(source=controllers.neural_source(source))
+    outside = "fly"                      # the export's policy beyond the envelope (its manifest)
+    if art.gen and (Path(art.gen) / "manifest.json").is_file():
+        import json
+        outside = json.loads((Path(art.gen) / "manifest.json").read_text()).get("envelope", {}).get("policy", "fly")
+    return controllers.SMC(source=controllers.neural_source(source, outside=outside))
 
 
 def command_difference(ctrl, traj: Sinusoid, res) -> dict:
@@ -138,9 +142,18 @@ def command_difference(ctrl, traj: Sinusoid, res) -> dict:
     w_rel = np.abs(res.w.astype(np.float64) - u[:, :4]) / np.maximum(np.abs(u[:, :4]), 1.0)
     beta = np.abs(res.beta.astype(np.float64) - u[:, 4:])
     c_status = res.status.astype(np.int32)
+    # The envelope's flag: the C compares float32 inputs, Python float64 ones, with the same float32
+    # bounds; they can differ only where an input is within float32 rounding of a bound (a sin/cos).
+    outside = (2, -4)
+    flag_diff = np.isin(status, outside) != np.isin(c_status, outside)
+    env = getattr(getattr(ctrl, "source", None), "envelope", None)
+    near = env.near_bound(x) if env is not None else np.zeros(n, dtype=bool)
     return {"max_rel_w": float(w_rel.max()), "max_abs_beta_rad": float(beta.max()),
             "status_mismatches": int(np.sum(status != c_status)),
-            "safe_output_mismatches": int(np.sum((status < 0) != (c_status < 0)))}
+            "safe_output_mismatches": int(np.sum((status < 0) != (c_status < 0))),
+            "outside_envelope_steps_python": int(np.isin(status, outside).sum()),
+            "envelope_flag_mismatches": int(flag_diff.sum()),
+            "envelope_flag_mismatches_off_bound": int((flag_diff & ~near).sum())}
 
 
 def sil_verdict(result: dict) -> list[str]:
@@ -154,6 +167,9 @@ def sil_verdict(result: dict) -> list[str]:
         failed.append(f"per-step w differs by {cd['max_rel_w']:.3g} relative (limit {SIL_W_REL_MAX:g})")
     if not cd["max_abs_beta_rad"] <= SIL_BETA_ABS_MAX:
         failed.append(f"per-step beta differs by {cd['max_abs_beta_rad']:.3g} rad (limit {SIL_BETA_ABS_MAX:g})")
+    if cd["envelope_flag_mismatches_off_bound"]:
+        failed.append(f"{cd['envelope_flag_mismatches_off_bound']} steps where only one of C and Python flagged "
+                      "the state outside the envelope, away from its bounds")
     if cd["safe_output_mismatches"]:
         failed.append(f"{cd['safe_output_mismatches']} steps where only one of C and Python gave the safe output")
     return failed
@@ -166,6 +182,9 @@ def link_verdict(result: dict) -> list[str]:
         first = result.get("first_mismatch") or {}
         failed.append(f"not bit-exact vs SIL: {result['mismatches']} mismatches, first at step "
                       f"{first.get('step')} field {first.get('field')} ({first.get('a_hex')} vs {first.get('b_hex')})")
+    if result.get("outside_envelope_match") is False:
+        failed.append(f"the target counted {result['outside_envelope_target']} steps outside the envelope "
+                      f"(TILT_STATUS), its replies {result['outside_envelope_steps']}")
     if result.get("faults_match") is False:
         failed.append("fault accounting does not match: rows " + ", ".join(result["fault_accounting"]["mismatched"]))
     rt = result.get("realtime")
@@ -259,6 +278,11 @@ def _print_hil(result: dict, target: str) -> None:
                   f"TILT_STEP_IN {lb['step_in_bytes']} B ({100 * lb['utilisation_in']:.0f} %), TILT_STEP_OUT "
                   f"{lb['step_out_bytes']} B ({100 * lb['utilisation_out']:.0f} %)"
                   + ("" if lb["fits"] else ": DOES NOT FIT"))
+    if result.get("outside_envelope_steps"):
+        print(f"  outside the training envelope: {result['outside_envelope_steps']} steps "
+              f"({100 * result['outside_envelope_fraction']:.1f} %)"
+              + ("" if result.get("outside_envelope_target") is None else
+                 f", target's TILT_STATUS count {result['outside_envelope_target']}"))
     if "mil_tt_mae" in result:
         cd = result["command_difference"]
         print(f"  MIL TT-MAE {result['mil_tt_mae']:.5f} (SIL differs by {100 * result['sil_vs_mil_tt_mae_rel']:.3f} %); "
