@@ -59,3 +59,30 @@ def test_evaluate_command_bad_input(capsys, tmp_path):
     assert "no such model directory" in capsys.readouterr().err
     with pytest.raises(ValueError, match="names must differ"):
         evaluate.Config(models=(("smc", tmp_path),))
+
+
+def test_outside_envelope_fraction_per_controller(tmp_path):
+    """A PDP whose envelope is a box a flight leaves: the fraction of steps outside is counted from
+    the SMC's statuses (steps flown), the exact SMC has none; a model without an envelope has none."""
+    import sys
+    from pathlib import Path
+    from tiltctl.learning import envelope, modeldir, nets
+    sys.path.insert(0, str(Path(__file__).resolve().parent / "codegen"))
+    from random_nets import make_net
+    x = np.random.default_rng(0).uniform(-1, 1, (200, 12)) * np.array([1, 1, 1, .05, .05, 3, 1, 1, 1, 1e-4, 1e-4, 1e-4])
+    env = envelope.record({w: nets.input_features(w, "paper", x) for w in ("a", "G")}, "paper")
+    boxed = modeldir.save_pdp(tmp_path / "boxed", make_net("mlp", "a", 1), make_net("mlp", "G", 2), arch="mlp",
+                              envelope=env)
+    bare = modeldir.save_pdp(tmp_path / "bare", make_net("mlp", "a", 1), make_net("mlp", "G", 2), arch="mlp")
+    out = evaluate.evaluate(evaluate.Config(models=(("boxed", boxed), ("bare", bare)), n=2, duration=0.4,
+                                            plants=("nominal",)), progress=False)
+    block = out["results"]["nominal"]
+    rows = block["boxed"]["rows"]
+    assert all(r["outside_envelope_steps"] is not None for r in rows)
+    frac = block["boxed"]["summary"]["outside_envelope_fraction"]
+    assert frac == sum(r["outside_envelope_steps"] for r in rows) / sum(r["steps"] for r in rows)
+    assert 0 < frac < 1, frac
+    assert block["smc"]["summary"]["outside_envelope_fraction"] is None
+    assert block["bare"]["summary"]["outside_envelope_fraction"] is None
+    text = evaluate.format_table(out["table"])
+    assert f"{100 * frac:.1f} %" in text and "steps outside envelope" in text

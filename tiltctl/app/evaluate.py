@@ -5,7 +5,10 @@ ranges by default, draw seed 0 so they are not the envelope data design's flight
 1000), and every controller flies all of them at MIL, on the nominal plant and on the challenged one
 (flight i with challenge seed seed0 + i), in batches (tiltctl.vehicle.sim.simulate).  Per controller
 and plant: the diverged count, the median and 95th percentile TT-MAE, and the median over the
-trajectories neither diverged on of the ratio of its TT-MAE to the exact SMC's on the same flight.
+trajectories neither diverged on of the ratio of its TT-MAE to the exact SMC's on the same flight,
+and the fraction of its control steps (flown before any divergence) whose state was outside the PDP's
+training envelope (status outside-envelope: tiltctl.learning.envelope, the same box the exported C
+checks; None for the exact SMC, which has none, and for a model directory that records none).
 
 Verdict (exit status 1): a learned controller diverged on a flight the exact SMC flew through.
 """
@@ -17,6 +20,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from tiltctl.control import smc
 from tiltctl.vehicle import sim
 from tiltctl.vehicle.plant import Challenges
 from tiltctl.vehicle.trajectory import PAPER_ENVELOPE, Envelope
@@ -59,12 +63,25 @@ def make_controller(model_dir: Path | None):
     return controllers.SMC(source=controllers.neural_source(model_dir))
 
 
+def outside_steps(status_counts: dict) -> int:
+    """Steps whose status says the state was outside the envelope (flying on, or the safe output)."""
+    return sum(int(status_counts.get(str(c), 0)) for c in (smc.STATUS_OUTSIDE, smc.STATUS_OUTSIDE_SAFE))
+
+
 def summarize(rows: list[dict], ref_rows: list[dict] | None = None) -> dict:
     tt = np.array([r["tt_mae"] for r in rows])
     div = np.array([r["diverged"] for r in rows])
     out = {"n": len(rows), "diverged": int(div.sum()), "median_tt_mae": float(np.median(tt)),
            "p95_tt_mae": float(np.percentile(tt, 95)),
            "diverged_flights": [i for i, d in enumerate(div) if d]}
+    if rows and all(r.get("outside_envelope_steps") is not None for r in rows):
+        frac = np.array([r["outside_envelope_steps"] / max(r["steps"], 1) for r in rows])
+        out["outside_envelope_fraction"] = (sum(r["outside_envelope_steps"] for r in rows)
+                                            / max(sum(r["steps"] for r in rows), 1))
+        out["median_outside_envelope_fraction"] = float(np.median(frac))
+        out["flights_outside_envelope"] = int((frac > 0).sum())
+    else:
+        out["outside_envelope_fraction"] = None
     if ref_rows is not None:
         ref = np.array([r["tt_mae"] for r in ref_rows])
         ref_div = np.array([r["diverged"] for r in ref_rows])
@@ -94,7 +111,9 @@ def evaluate(cfg: Config, progress: bool = True) -> dict:
                                       log_every=10 ** 9)
                 wall += w
                 rows += [{"flight": i + k, "seed": r.seed, "tt_mae": r.tt_mae, "diverged": r.diverged,
-                          "t_diverge": r.t_diverge, "max_abs_beta_deg": r.max_abs_beta_deg}
+                          "t_diverge": r.t_diverge, "max_abs_beta_deg": r.max_abs_beta_deg, "steps": r.steps,
+                          "outside_envelope_steps": outside_steps(r.status_counts)
+                          if getattr(getattr(ctrls[name], "source", None), "envelope", None) is not None else None}
                          for k, r in enumerate(res)]
                 bar.update(len(res))
             block[name] = {"rows": rows, "wall_s": wall}
@@ -119,14 +138,17 @@ def table(results: dict) -> list[dict]:
         for name, b in block.items():
             s = b["summary"]
             out.append({"plant": plant, "controller": name, "diverged": s["diverged"], "n": s["n"],
-                        "median_tt_mae": s["median_tt_mae"], "median_ratio_to_smc": s.get("median_ratio_to_smc")})
+                        "median_tt_mae": s["median_tt_mae"], "median_ratio_to_smc": s.get("median_ratio_to_smc"),
+                        "outside_envelope_fraction": s.get("outside_envelope_fraction")})
     return out
 
 
 def format_table(rows: list[dict]) -> str:
-    lines = ["| plant | controller | diverged | median TT-MAE | median ratio to exact SMC |", "|---|---|---|---|---|"]
+    lines = ["| plant | controller | diverged | median TT-MAE | median ratio to exact SMC | steps outside envelope |",
+             "|---|---|---|---|---|---|"]
     for r in rows:
         ratio = "-" if r["median_ratio_to_smc"] is None else f"{r['median_ratio_to_smc']:.2f}"
+        frac = r.get("outside_envelope_fraction")
         lines.append(f"| {r['plant']} | {r['controller']} | {r['diverged']} / {r['n']} | "
-                     f"{r['median_tt_mae']:.4f} | {ratio} |")
+                     f"{r['median_tt_mae']:.4f} | {ratio} | {'-' if frac is None else f'{100 * frac:.1f} %'} |")
     return "\n".join(lines)
