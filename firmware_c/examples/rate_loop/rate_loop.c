@@ -16,7 +16,7 @@ static rate_loop_stats_t s_stats;
 
 int rate_loop_arm(const tilt_traj_t *traj)
 {
-    s_stats = (rate_loop_stats_t){0u, 0u, 0u, 0};
+    s_stats = (rate_loop_stats_t){0u, 0u, 0u, 0u, 0};
     return tilt_ctl_init(&s_ctl, traj, RATE_LOOP_DT) == TILT_OK ? 0 : -1;
 }
 
@@ -58,6 +58,17 @@ tilt_status_t rate_loop_tick(const estimator_state_t *est, actuator_cmd_t *cmd)
         case TILT_SATURATED:           /* valid command, a rotor at its limit: fly it, count it */
             s_stats.bad_steps = 0u;
             s_stats.saturated++;
+            break;
+        case TILT_OUTSIDE_ENVELOPE:    /* valid command, the state beyond the nets' training data: fly it, count it */
+            s_stats.bad_steps = 0u;
+            s_stats.outside_envelope++;
+            break;
+        case TILT_OUTSIDE_ENVELOPE_SAFE:   /* the safe output (export --outside safe): count it as both */
+            s_stats.outside_envelope++;
+            s_stats.bad_steps++;
+            if (s_stats.bad_steps >= RATE_LOOP_MAX_BAD_STEPS) {
+                s_stats.failsafe = 1;
+            }
             break;
         case TILT_REJECTED_INPUT:      /* the safe output was given: tolerate a short run of them */
         case TILT_SINGULAR:

@@ -34,6 +34,7 @@ typedef struct {
     uint32_t step;           /* control steps since arming: t = step * dt on the reference */
     uint32_t bad_steps;      /* consecutive steps that gave the safe output */
     uint32_t saturated;      /* steps with a rotor speed clipped (command still valid) */
+    uint32_t outside_envelope; /* steps outside the nets' training envelope (flown, or the safe output) */
     int failsafe;            /* 1: the task stopped flying the trajectory */
 } rate_loop_stats_t;
 
