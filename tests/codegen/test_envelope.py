@@ -186,3 +186,15 @@ def test_stateful_lstm_source_carries_the_envelope(tmp_path):
     mdir = _model(tmp_path, "lstm")
     src = controllers.neural_source(mdir, stateful=True)
     assert isinstance(src, pdp_source.PDPSource) and src.envelope is not None
+
+
+@pytest.mark.parametrize("outside", ["fly", "safe"])
+def test_envelope_c_is_strict_for_the_m4f(tmp_path, outside):
+    """The model unit with its box and tilt_ctl.c under either policy: strict flags on arm-none-eabi-gcc."""
+    from tiltctl.common import toolchain
+    toolchain.require(toolchain.ARM_CC)
+    gen = tmp_path / "gen"
+    man = export.export(_model(tmp_path), gen, measure=False, outside=outside)
+    for src in [gen / "tilt_ctl_model.c", toolchain.FIRMWARE / "tilt_ctl.c"]:
+        toolchain.compile_arm_object(src, tmp_path / (src.name + ".o"), include_dirs=[gen, toolchain.FIRMWARE])
+    assert man["envelope"]["checked"]

@@ -96,3 +96,11 @@ def test_a_dropped_count_is_a_mismatch(gens):
     assert counts["outside_envelope_match"] is False
     failed = link_verdict({**out, **counts})
     assert any("outside the envelope" in f for f in failed), failed
+
+
+def test_tilt_status_carries_the_counter_as_an_extension():
+    from hil import protocol
+    mod = protocol.load_dialect()
+    cls = mod.mavlink_map[mod.MAVLINK_MSG_ID_TILT_STATUS]
+    assert cls.fieldnames[-1] == "outside_envelope" and cls.ordered_fieldnames[-1] == "outside_envelope"
+    assert protocol.frame_sizes()["TILT_STATUS"] == {"payload": 40, "frame": 52}

@@ -116,6 +116,12 @@ class Envelope:
         return o["a"].any(axis=1) | o["G"].any(axis=1)
 
 
+def _float32_range(v) -> bool:
+    """A number (not a bool) a float32 holds without overflow."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(float(min(max(v, -1e39), 1e39))) \
+        and abs(v) < 3.4e38
+
+
 def check(data) -> dict:
     """``data`` if it is a well-formed envelope, else EnvelopeError naming the field."""
     if not isinstance(data, dict) or data.get("version") != VERSION:
@@ -140,8 +146,7 @@ def check(data) -> dict:
         if not all(isinstance(v, bool) for v in e["checked"]):
             raise EnvelopeError(f"envelope.nets.{w}.checked: expected true/false per input")
         for k, (lo, hi) in enumerate(zip(e["lo"], e["hi"])):
-            if not (isinstance(lo, (int, float)) and isinstance(hi, (int, float)) and math.isfinite(lo)
-                    and math.isfinite(hi) and lo <= hi and abs(lo) < 3e38 and abs(hi) < 3e38):
+            if not (_float32_range(lo) and _float32_range(hi) and lo <= hi):
                 raise EnvelopeError(f"envelope.nets.{w} input {k}: expected finite float32 bounds lo <= hi, "
                                     f"found [{lo!r}, {hi!r}]")
     return data
