@@ -26,6 +26,13 @@ Where a(x), G(x) come from, and the finiteness rule (status rule 2 of tilt_ctl.c
          them), so neither this C nor the Python exact path checks them (54 checks cost ~540 M4F
          instructions a step): a non-finite a or G would give a non-finite command, which rule 5
          makes singular.
+
+The validity envelope (nets only; tiltctl.learning.envelope): each net's training inputs' range, as
+fixed-size const float32 arrays (rounded outward; -+FLT_MAX for an input the net ignores), compared
+with the net's inputs before it runs (about 12 comparisons a net); tilt_ctl_model_affine's *inside
+reports it and tilt_ctl.c applies the export's policy (TILT_CTL_OUTSIDE_SAFE). The manifest's
+"envelope" records the boxes, the policy and their hash (or why there is none), and the spec hash
+covers them.
 """
 from __future__ import annotations
 
