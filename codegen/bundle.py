@@ -29,7 +29,7 @@ Where a(x), G(x) come from, and the finiteness rule (status rule 2 of tilt_ctl.c
 
 The validity envelope (nets only; tiltctl.learning.envelope): each net's training inputs' range, as
 fixed-size const float32 arrays (rounded outward; -+FLT_MAX for an input the net ignores), compared
-with the net's inputs before it runs (about 12 comparisons a net); tilt_ctl_model_affine's *inside
+with the net's inputs before it runs (two comparisons an input); tilt_ctl_model_affine's *inside
 reports it and tilt_ctl.c applies the export's policy (TILT_CTL_OUTSIDE_SAFE). The manifest's
 "envelope" records the boxes, the policy and their hash (or why there is none), and the spec hash
 covers them.
