@@ -27,9 +27,9 @@ from random_nets import make_net  # noqa: E402
 
 DT = 1e-3
 STEPS = 600
-# The training states of the envelope: a box the flight's attitude rates leave within its first
-# few hundred steps (maneuver 5 starts with the reference's velocity).
-SPAN = np.array([1, 1, 1, .05, .05, 1.0, 1, 1, 1, .02, .02, .05])
+# The training states of the envelope: a box the flight's attitude rates leave after about 180 steps
+# (maneuver 5, untrained nets: the attitude rates stay small but grow past 1e-4 rad/s).
+SPAN = np.array([1, 1, 1, .05, .05, 1.0, 1, 1, 1, 1e-4, 1e-4, 1e-4])
 
 
 def _model(tmp: Path, span=SPAN) -> Path:
@@ -49,7 +49,7 @@ def gens(tmp_path_factory):
     export.export(model, fly, measure=False)
     export.export(model, safe, measure=False, outside="safe")
     (tmp / "w").mkdir()
-    export.export(_model(tmp / "w", SPAN * 40), wide, measure=False)
+    export.export(_model(tmp / "w", SPAN * 1000), wide, measure=False)
     return {"fly": fly, "safe": safe, "wide": wide}
 
 
