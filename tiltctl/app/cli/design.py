@@ -165,6 +165,8 @@ def cmd_export(args) -> dict:
         for k in ("flash_const_bytes", "ram_bytes"):
             if k in man:
                 print(f"  {k}: {man[k]}")
+        env = man["envelope"]
+        print(f"  envelope: {'checked every step, outside: ' + env['policy'] if env['checked'] else 'none'}")
     return {"out": str(out), "manifest": man, "onnx": [f for f in man["written"] if f.endswith(".onnx")],
             "c_sources": [f for f in man["written"] if f.endswith((".c", ".h"))]}
 
