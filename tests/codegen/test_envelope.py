@@ -198,3 +198,17 @@ def test_envelope_c_is_strict_for_the_m4f(tmp_path, outside):
     for src in [gen / "tilt_ctl_model.c", toolchain.FIRMWARE / "tilt_ctl.c"]:
         toolchain.compile_arm_object(src, tmp_path / (src.name + ".o"), include_dirs=[gen, toolchain.FIRMWARE])
     assert man["envelope"]["checked"]
+
+
+def test_export_command_outside_option(tmp_path, capsys):
+    from tiltctl.app.cli import main as cli_main
+    mdir = _model(tmp_path)
+    assert cli_main(["export", "--model", str(mdir), "--out", str(tmp_path / "g"), "--outside", "safe", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out["manifest"]["envelope"]["policy"] == "safe"
+    assert cli_main(["export", "--exact", "--outside", "fly", "--out", str(tmp_path / "e")]) == 2
+    assert "no envelope" in capsys.readouterr().err
+    (tmp_path / "old").mkdir()
+    bare = _model(tmp_path / "old", env=None)
+    assert cli_main(["export", "--model", str(bare), "--out", str(tmp_path / "b")]) == 0
+    assert "exported without an envelope check" in capsys.readouterr().err
