@@ -204,11 +204,11 @@ def part_log_pdp(ctx: Context, fmt: str) -> dict:
     ds = log_flights.log_dataset({"train": paths[:-1], "validation": paths[-1:]}, paper_dataset(ctx))
     model_name = LOG_FORMATS[fmt]
     out = ctx.out / "models" / model_name
-    # Every other log sample (100 Hz logs: 50 Hz is plenty) and at most 300 epochs keep each
-    # format's training to a few minutes on 2 cores; the joint structured fit stops improving well
-    # before that.
+    # Every other log sample (100 Hz logs: 50 Hz is plenty) and at most 200 epochs keep the three
+    # formats' training (the job's largest CPU share) within the job's 12 minutes on 2 cores; the
+    # joint structured fit still improves slowly there (300 epochs took 1.5x the time).
     m = training.train_pdp("lstm", ds, out, targets="structured", progress=False, quick=ctx.quick,
-                           half_data=True, **({} if ctx.quick else {"max_epochs": 300}))
+                           half_data=True, **({} if ctx.quick else {"max_epochs": 200}))
     m5 = trajectory.maneuver(5)
     res, _ = fly_mixed(_make(ctx, model_name), [m5, m5], [(False, 1), (True, 1)], ctx.duration)
     flights = {"baseline": res[0].summary(), "challenged seed 1": res[1].summary()}

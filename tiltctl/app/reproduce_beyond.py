@@ -39,7 +39,7 @@ def part_envelope_train(ctx: Context, arch: str, data: str = "data-envelope", mo
 def _eval_config(ctx: Context, models: dict, n: int | None = None, duration: float | None = None):
     from tiltctl.app import evaluate
     return evaluate.Config(models=tuple((name, ctx.out / "models" / d) for name, d in models.items()),
-                           n=n or (4 if ctx.quick else 12), duration=duration or (3.0 if ctx.quick else 30.0))
+                           n=n or (4 if ctx.quick else 12), duration=duration or (3.0 if ctx.quick else 20.0))
 
 
 def part_envelope_eval(ctx: Context, which: str) -> dict:
@@ -123,7 +123,7 @@ def merge_robustness(ctx: Context, parts: dict) -> dict:
 def sample_flights(quick: bool) -> list[int]:
     """Flights of the envelope design per point (x 200 samples each; the last is the default 50 =
     10,000 samples, the paper's budget, whose models are the envelope stage's)."""
-    return [3, 6, 10] if quick else [12, 25, 50]
+    return [3, 6, 10] if quick else [3, 12, 50]         # 600, 2,400, 10,000 samples
 
 
 def _sample_models(ctx: Context, flights: int) -> dict:
