@@ -82,6 +82,23 @@ def outputs_matrix(result) -> np.ndarray:
     return np.concatenate([w, beta, status[:, None]], axis=1)
 
 
+def command_bits(w, beta, status) -> np.ndarray:
+    """One step's whole command as 9 uint32 bit patterns (the row outputs_matrix has for it)."""
+    return np.concatenate([as_bits(np.asarray(w, np.float32)), as_bits(np.asarray(beta, np.float32)),
+                           np.asarray([status], np.int32).view(np.uint32)])
+
+
+def compare_step(step: int, a, b) -> dict | None:
+    """One step's commands ``a`` and ``b`` (each (w, beta, status)) bit for bit, for checks made as the
+    flight goes (tiltctl soak keeps no per-step record): None when equal, else the first mismatching
+    field in compare_bits' form, at ``step``."""
+    ba, bb = command_bits(*a), command_bits(*b)
+    if np.array_equal(ba, bb):
+        return None
+    first = compare_bits(ba[None, :], bb[None, :], OUTPUT_FIELDS, max_listed=1)["first"]
+    return {**first, "step": int(step)}
+
+
 def compare_runs(a, b) -> dict:
     """compare_bits on the whole command of every step of two runs: w, beta and status."""
     return compare_bits(outputs_matrix(a), outputs_matrix(b), OUTPUT_FIELDS)

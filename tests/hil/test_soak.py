@@ -36,7 +36,7 @@ def test_soak_one_constant_differs_exit_1(exact, tmp_path, capsys, monkeypatch):
     fw = variant(exact, tmp_path / "k", one_gain_changed)
     code, r, _ = run_cli(SOAK + ["--duration", "0.3"], capsys, monkeypatch, firmware_gen=fw)
     assert code == 1 and r["bit_exact"] is False and r["mismatches"] > 0
-    assert r["first_mismatch"]["field"] in ("w", "beta") and "not bit-exact" in r["verdict"]["failed"][0]
+    assert r["first_mismatch"]["field"].startswith(("w", "beta")) and "not bit-exact" in r["verdict"]["failed"][0]
 
 
 def test_soak_uncounted_fault_exit_1(exact, capsys, monkeypatch):

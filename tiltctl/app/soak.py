@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hil.compare import compare_step
 from tiltctl.app.hil_run import DT, ControllerArtefact, Flight, export_artefact, with_verdict
 
 # The firmware is fixed-size C with no allocator: after the warm-up its pages are all touched, so
@@ -96,18 +97,11 @@ class StepChecker:
 
     def __call__(self, k: int, out):
         st, w, beta, _ = self.sil.step(k, self.x, self.x_dot)
-        got = {"w": np.asarray(out.w, np.float32), "beta": np.asarray(out.beta, np.float32)}
-        want = {"w": w, "beta": beta}
-        bad = [f for f in ("w", "beta") if not np.array_equal(got[f].view(np.uint32), want[f].view(np.uint32))]
-        if int(out.status) != st:
-            bad.append("status")
-        if bad:
+        bad = compare_step(k, (out.w, out.beta, int(out.status)), (w, beta, st))    # a: target, b: SIL
+        if bad is not None:
             self.mismatches += 1
             if self.first_mismatch is None:
-                f = bad[0]
-                self.first_mismatch = {"step": k, "field": f,
-                                       "target": int(out.status) if f == "status" else got[f].view(np.uint32).tolist(),
-                                       "sil": st if f == "status" else want[f].view(np.uint32).tolist()}
+                self.first_mismatch = bad
         self.status_counts[int(out.status)] = self.status_counts.get(int(out.status), 0) + 1
         self.cost_max = max(self.cost_max, int(out.cost))
         self.x, self.x_dot = self.plant(k, out)
