@@ -19,6 +19,7 @@
 #           $(BUILD_DIR)/mavlink at build time, never committed
 # MAVGEN    the Python that runs pymavlink's mavgen (default ../.venv/bin/python)
 # M4F_EXTRA extra compiler flags for every bare-metal board's objects (tests use -DTILT_MPS2_FAULT_TEST)
+# HOST_EXTRA extra compiler flags for the host build (hil/build.py passes -mfma when the CPU has FMA)
 #
 # mavgen resolves <include> relative to the dialect's folder, so the rule copies tiltctl.xml next to
 # copies of pymavlink's common.xml, standard.xml and minimal.xml in $(BUILD_DIR)/mavlink/xml.
@@ -55,7 +56,7 @@ DETERMIN  := -ffp-contract=off -fno-math-errno
 # ---- host ------------------------------------------------------------------------------------
 HOST_CC     ?= gcc
 HOST_DIR    := $(BUILD_DIR)/host
-HOST_CFLAGS := -O2 $(WARN) -fno-fast-math $(DETERMIN) $(INCLUDES) -MMD -MP
+HOST_CFLAGS := -O2 $(HOST_EXTRA) $(WARN) -fno-fast-math $(DETERMIN) $(INCLUDES) -MMD -MP
 HOST_SRCS   := $(FW_SRCS) $(HERE)/boards/host/board_host.c
 HOST_OBJS   := $(patsubst %.c,$(HOST_DIR)/obj/%.o,$(notdir $(HOST_SRCS)))
 HOST_BIN    := $(HOST_DIR)/tiltfw-host
