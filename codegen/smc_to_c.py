@@ -66,7 +66,7 @@ CASADI_OPTIONS = {
 # libm function -> the firmware's float32 routine (tilt_math.h).  Anything else is an error.
 LIBM_MAP = {
     "sqrt": "tilt_sqrtf",
-    "tanh": "tilt_tanhf",
+    "tanh": "tilt_tanhf_table_inline",   # the table kernel (tilt_math.h): a third of tilt_tanhf's cost
     "atan2": "tilt_atan2f",
     "exp": "tilt_expf",
     "sin": "tilt_sinf",
@@ -80,7 +80,7 @@ HELPER_MAP = {
     "casadi_fmax": "tilt_fmaxf",
 }
 # Every identifier that may be called in the finished text.
-ALLOWED_CALLS = frozenset(LIBM_MAP.values()) | frozenset(HELPER_MAP.values())
+ALLOWED_CALLS = frozenset(LIBM_MAP.values()) | frozenset(HELPER_MAP.values()) | {"tilt_sincosf"}
 # Identifiers that must never survive (libm in double and float forms, heap, I/O).
 _LIBM_NAMES = ("sqrt cbrt exp exp2 expm1 log log2 log10 log1p pow sin cos tan asin acos atan atan2 "
                "sinh cosh tanh asinh acosh atanh fabs fmin fmax fmod floor ceil round trunc erf "
@@ -124,6 +124,45 @@ _REWRITES = (
     # literals: CasADi prints %.17g-style doubles ("1.5000000000000000e+00", "50.", "-2.")
     Rewrite("literal", rf"(?<=[=(*/+,-])(?<![\w.]){_NUM}(?![\w.])", _literal, 0),
 )
+
+
+_TRIG_CALL = re.compile(r"^(\s*)(a\d+)=tilt_(sin|cos)f\((a\d+)\);$")
+_ASSIGNED = re.compile(r"^\s*(a\d+)=")
+
+
+def _pair_sincos(body: str) -> str:
+    """sin and cos of the same value (the model's Euler angles) from one tilt_sincosf, whose
+    reduction is done once and whose results are tilt_sinf's and tilt_cosf's bit for bit: at the
+    first call ``tilt_sincosf(aX, &aS, &tilt_cosN);``, at its partner ``aC=tilt_cosN;`` (a fresh
+    local, since CasADi reuses its work variables in between). A pair is formed only when aX is
+    not assigned between the two calls (the first call's own result included)."""
+    lines = body.split("\n")
+    paired, n = set(), 0
+    for i, ln in enumerate(lines):
+        m = _TRIG_CALL.match(ln)
+        if m is None or i in paired:
+            continue
+        ind, dst, fn, arg = m.groups()
+        if dst == arg:
+            continue
+        other = "cos" if fn == "sin" else "sin"
+        for j in range(i + 1, len(lines)):
+            mj = _TRIG_CALL.match(lines[j])
+            if mj is not None and mj.group(3) == other and mj.group(4) == arg and j not in paired:
+                tmp = f"tilt_{other}{n}"
+                outs = (f"&{dst}", f"&{tmp}") if fn == "sin" else (f"&{tmp}", f"&{dst}")
+                lines[i] = f"{ind}tilt_sincosf({arg}, {outs[0]}, {outs[1]});"
+                lines[j] = f"{mj.group(1)}{mj.group(2)}={tmp};"
+                paired.update((i, j))
+                n += 1
+                break
+            ma = _ASSIGNED.match(lines[j])
+            if ma is not None and ma.group(1) == arg:
+                break
+    if n == 0:
+        return body
+    temps = [f"tilt_{k}{i}" for i in range(n) for k in ("sin", "cos") if f"tilt_{k}{i}" in "\n".join(lines)]
+    return f"    float {', '.join(temps)};\n" + "\n".join(lines)
 
 
 def _apply(text: str, rewrites) -> str:
@@ -179,8 +218,8 @@ def _kernel(fn: ca.Function) -> str:
         raise CodegenError(f"{fn.name()}: unexpected kernel shape")
     body = re.sub(r"^    return 0;\n", "", body, flags=re.M)
     # CasADi declares its scalars 12 a line; keep its text, rewritten, with one indentation.
-    body = _apply(body, _REWRITES)
-    return re.sub(r"^[ \t]+", "    ", body, flags=re.M)
+    body = _pair_sincos(re.sub(r"^[ \t]+", "    ", _apply(body, _REWRITES), flags=re.M))
+    return body
 
 
 def banner(title: str, spec: dict, extra_lines=()) -> str:
@@ -266,10 +305,13 @@ def slew_rad_s(slew_dps: float) -> float:
     return float(np.radians(slew_dps))
 
 
-def law_function(gains: smc_mod.Gains, w_max: float, slew_dps: float = smc_mod.SLEW_DPS) -> ca.Function:
+def law_function(gains: smc_mod.Gains, w_max: float, slew_dps: float = smc_mod.SLEW_DPS, *,
+                 cse: bool = True) -> ca.Function:
     """The law of tiltctl.smc.law_expr with gains, w_max and the slew rate as constants:
     (xbar[6], xbar_dot[6], ref[18], a[6], G[6x8], beta_hat[4], dt) ->
-    (w[4], beta[4], s[6], pivot, saturated, beta_next[4]); the allocation's reach is slew * dt."""
+    (w[4], beta[4], s[6], pivot, saturated, beta_next[4]); the allocation's reach is slew * dt.
+    ``cse``: CasADi's common subexpression elimination (merges structurally equal nodes only, so
+    the float32 C computes the same operations on the same operands: the same bits, fewer of them)."""
     if not (np.isfinite(w_max) and w_max > 0):
         raise ValueError(f"w_max: expected a finite positive rotor speed (rad/s), found {w_max!r}")
     xbar, xbar_dot = ca.SX.sym("xbar", 6), ca.SX.sym("xbar_dot", 6)
@@ -280,7 +322,7 @@ def law_function(gains: smc_mod.Gains, w_max: float, slew_dps: float = smc_mod.S
         xbar, xbar_dot, ref, a, g_mat, ca.DM(gains.vector()), float(w_max), beta_hat, reach)
     outs = [ca.densify(o) for o in (w, beta, s, pivot, saturated, beta_next)]
     return ca.Function(LAW_NAME, [xbar, xbar_dot, ref, a, g_mat, beta_hat, dt], outs, list(LAW_INPUTS),
-                       list(LAW_OUTPUTS))
+                       list(LAW_OUTPUTS), {"cse": cse})
 
 
 _LAW_DOC = """\
@@ -320,11 +362,13 @@ def generate_law(gains: smc_mod.Gains | None = None, w_max: float | None = None,
 AFFINE_NAME = "tilt_model_affine"
 
 
-def affine_function(params: VehicleParams = NOMINAL) -> ca.Function:
-    """tiltctl.model's affine(x, p) with the parameters as constants: x[12] -> a[6], G[6x8]."""
+def affine_function(params: VehicleParams = NOMINAL, *, cse: bool = True) -> ca.Function:
+    """tiltctl.model's affine(x, p) with the parameters as constants: x[12] -> a[6], G[6x8]
+    (``cse``: as in law_function; it also leaves each angle's sin and cos once, paired by
+    _pair_sincos)."""
     x = ca.SX.sym("x", model.NX)
     a, g_mat = model.functions(params.layout)["affine"](x, ca.DM(params.vector()))
-    return ca.Function(AFFINE_NAME, [x], [ca.densify(a), ca.densify(g_mat)], ["x"], ["a", "G"])
+    return ca.Function(AFFINE_NAME, [x], [ca.densify(a), ca.densify(g_mat)], ["x"], ["a", "G"], {"cse": cse})
 
 
 _AFFINE_DOC = """\

@@ -90,7 +90,8 @@ def test_arm_object_has_no_double_and_no_libm(law_dir, tmp_path):
     assert not [m for m in mnemonics if ".f64" in m], "double-precision instruction in the law"
     nm = subprocess.run(["arm-none-eabi-nm", str(obj)], capture_output=True, text=True, check=True).stdout
     undefined = {ln.split()[-1] for ln in nm.splitlines() if ln.split()[-2:-1] == ["U"]}
-    assert undefined <= {"tilt_sqrtf", "tilt_tanhf", "tilt_atan2f", "tilt_cosf"}, undefined   # cos: slew-aware
+    # cos: slew-aware; tanh: the inline table kernel (its rows, its tilt_tanhf edge path)
+    assert undefined <= {"tilt_sqrtf", "tilt_tanhf", "tilt_tanh_rows_", "tilt_atan2f", "tilt_cosf"}, undefined
     assert not any(s.startswith("__aeabi_d") for s in undefined)
     # no malloc, no recursion: the law is one straight-line kernel plus a wrapper
     assert "malloc" not in nm
@@ -103,7 +104,9 @@ def test_host_object_has_no_libm_symbol(law_dir, tmp_path):
                             "-o", str(obj)])
     nm = subprocess.run(["nm", str(obj)], capture_output=True, text=True, check=True).stdout
     undefined = {ln.split()[-1] for ln in nm.splitlines() if ln.split()[-2:-1] == ["U"]}
-    assert undefined <= {"tilt_sqrtf", "tilt_tanhf", "tilt_atan2f", "tilt_cosf"}, undefined   # cos: slew-aware
+    # cos: slew-aware; tanh: the inline table kernel (its rows, its tilt_tanhf edge path)
+    # fmaf: the table tanh's (exactly rounded, IEEE 754; a libm call without -mfma, the FMA instruction with it)
+    assert undefined <= {"tilt_sqrtf", "tilt_tanhf", "tilt_tanh_rows_", "tilt_atan2f", "tilt_cosf", "fmaf"}, undefined
 
 
 def test_text_is_float32_clean_and_checker_catches_regressions():
@@ -392,3 +395,64 @@ def test_law_instruction_count_reported(law_dir, tmp_path, capsys):
     with capsys.disabled():
         print(f"\n[tilt_smc_law host instructions per call (callgrind Ir, -O2): {ir}]")
     assert 500 < ir < 50000
+
+
+# ---- common subexpressions: the same bits, fewer operations ---------------------------------------
+
+def _affine_lib(d):
+    so = toolchain.compile_host_shared([d / "tilt_model_affine.c", toolchain.FIRMWARE / "tilt_math.c"],
+                                       d / "libaffine.so", include_dirs=[d, toolchain.FIRMWARE])
+    lib = ctypes.CDLL(str(so))
+    lib.tilt_model_affine.argtypes = [FP] * 3
+    lib.tilt_model_affine.restype = None
+    return lib
+
+
+def _without_cse(monkeypatch, generate, which):
+    """generate() as before issue 14: CasADi's cse option off in ``which`` (law_function or
+    affine_function) and no sin/cos pairing."""
+    real = getattr(smc_to_c, which)
+    with monkeypatch.context() as m:
+        m.setattr(smc_to_c, which, lambda *a, **k: real(*a, **{**k, "cse": False}))
+        m.setattr(smc_to_c, "_pair_sincos", lambda body: body)
+        return generate()
+
+
+def test_cse_keeps_every_bit_of_the_law_and_the_model(monkeypatch, tmp_path):
+    """CasADi's cse merges structurally equal nodes only and _pair_sincos uses tilt_sincosf (tilt_sinf's and
+    tilt_cosf's bits): the C with them gives bit for bit the outputs of the C without them, on random inputs
+    (valid and wild), with fewer statements and trig calls."""
+    rng = np.random.default_rng(14)
+    law_new = _law_lib(_write(smc_to_c.generate_law(), tmp_path / "law_cse"))
+    old_files = _without_cse(monkeypatch, smc_to_c.generate_law, "law_function")
+    law_old = _law_lib(_write(old_files, tmp_path / "law_plain"))
+    assert smc_to_c.generate_law()["tilt_smc_law.c"].count(";") < old_files["tilt_smc_law.c"].count(";")
+    for k in range(400):
+        scale = 1.0 if k % 2 else 30.0
+        args = (rng.normal(0, scale, 6), rng.normal(0, scale, 6), rng.normal(0, scale, 18), rng.normal(0, scale, 6),
+                rng.normal(0, 1e-5 * scale, (6, 8)), rng.normal(0, 0.3, 4))
+        a, b = c_law(law_new, *args), c_law(law_old, *args)
+        assert all(np.array_equal(x.view(np.uint32), y.view(np.uint32)) for x, y in zip(a, b)), k
+    aff_files = smc_to_c.generate_affine()
+    aff_old_files = _without_cse(monkeypatch, smc_to_c.generate_affine, "affine_function")
+    c_new, c_old = aff_files["tilt_model_affine.c"], aff_old_files["tilt_model_affine.c"]
+    assert c_new.count("tilt_sincosf(") == 3 and not re.search(r"tilt_(sin|cos)f\(", c_new)
+    assert len(re.findall(r"tilt_(sin|cos)f\(", c_old)) == 14
+    new, old = _affine_lib(_write(aff_files, tmp_path / "aff_cse")), _affine_lib(_write(aff_old_files, tmp_path / "aff_plain"))
+    for k in range(2000):
+        x = np.ascontiguousarray(rng.normal(0, 1.0 if k % 2 else 40.0, 12), dtype=np.float32)
+        outs = [[np.zeros(6, np.float32), np.zeros(48, np.float32)] for _ in range(2)]
+        for lib, (a, g) in zip((new, old), outs):
+            lib.tilt_model_affine(x.ctypes.data_as(FP), a.ctypes.data_as(FP), g.ctypes.data_as(FP))
+        assert all(np.array_equal(p.view(np.uint32), q.view(np.uint32)) for p, q in zip(*outs)), k
+
+
+def test_pair_sincos_only_pairs_an_unchanged_argument():
+    body = ("    a01=tilt_sinf(a00);\n    a00=(a00+a02);\n    a03=tilt_cosf(a00);\n"     # a00 reassigned: no pair
+            "    a04=tilt_cosf(a05);\n    a06=(a04*a05);\n    a05=tilt_sinf(a05);\n"      # cos first, then sin
+            "    a07=tilt_sinf(a07);\n    a08=tilt_cosf(a07);")                          # sin overwrote its argument
+    out = smc_to_c._pair_sincos(body)
+    assert "a01=tilt_sinf(a00);" in out and "a03=tilt_cosf(a00);" in out
+    assert "tilt_sincosf(a05, &tilt_sin0, &a04);" in out and "a05=tilt_sin0;" in out
+    assert "a07=tilt_sinf(a07);" in out and "a08=tilt_cosf(a07);" in out
+    assert out.startswith("    float tilt_sin0;\n")
