@@ -11,6 +11,11 @@ the tiltctl target names onto them.
 own build tree, and a re-export that adds or drops a source gets a fresh one (make's dependency
 files of the old tree would name a source that is gone); make rebuilds what changed. Missing
 tools raise ToolchainError (never a silent skip).
+
+The host build gets ``-mfma`` (HOST_EXTRA) when the CPU has the FMA instructions (host_fma_flags):
+the fast net kernels' fmaf is then one vfmadd instead of a libm call. fmaf is exactly rounded either
+way, so the bits are the same (the host-vs-SIL/M4F bit tests prove it); -ffp-contract=off stays, so
+nothing else is fused. A caller's own HOST_EXTRA replaces it.
 """
 from __future__ import annotations
 
@@ -33,6 +38,16 @@ class BuildError(TargetError):
     pass
 
 
+def host_fma_flags() -> list[str]:
+    """["-mfma"] when this x86-64 CPU has FMA (the "fma" flag of /proc/cpuinfo), else []."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return []
+    flags = next((ln.split(":", 1)[1].split() for ln in text.splitlines() if ln.startswith("flags")), [])
+    return ["-mfma"] if "fma" in flags else []
+
+
 def build_dir_for(gen_dir: Path) -> Path:
     gen_dir = Path(gen_dir).resolve()
     sources = sorted(p.name for p in gen_dir.glob("*.c"))
@@ -48,6 +63,8 @@ def build_firmware(target: str, gen_dir: Path, build_dir: Path | None = None,
         if shutil.which(tool) is None:
             raise BuildError(f"{tool} not found on PATH: needed to build the {target} firmware")
     bdir = Path(build_dir) if build_dir else build_dir_for(gen_dir)
+    if target == "host":
+        make_vars = {"HOST_EXTRA": " ".join(host_fma_flags()), **(make_vars or {})}
     cmd = ["make", "-C", str(FIRMWARE), target, f"GEN_DIR={Path(gen_dir).resolve()}",
            f"BUILD_DIR={bdir}", f"MAVGEN={sys.executable}",
            *[f"{k}={v}" for k, v in (make_vars or {}).items()]]
