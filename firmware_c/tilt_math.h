@@ -227,56 +227,117 @@ float tilt_sigmoidf_table(float x);
 
 /* The same two kernels inline (tilt_tanhf_table and tilt_sigmoidf_table are these: the same
  * operations, so the same bits), for the generated nets' hot loops (codegen kernel "fast"), where
- * a call costs about a quarter of the kernel. The rows are in tilt_math.c. */
-#define TILT_TANH_LO_BITS_ 0x39800000u   /* 2^-12 */
-#define TILT_TANH_SPAN_BITS_ 0x07900000u /* bits(9.0f) - bits(2^-12) */
-#define TILT_TANH_TINY_OFF_ 0xC6800000u  /* (uint32_t)(0 - TILT_TANH_LO_BITS_): off >= it <=> |x| < 2^-12 */
-#define TILT_TANH_SHIFT_ 18
-#define TILT_TANH_ROWS_ 484              /* TILT_TANH_SPAN_BITS_ >> TILT_TANH_SHIFT_ */
+ * a call costs about a quarter of the kernel. The rows are in tilt_math.c. Each kernel: i = trunc(S x)
+ * (defined: |S x| < S lim), t = S x - i (exact), one row of four floats, three fmaf. */
+#define TILT_TANH_SCALE_ 32.0f
+#define TILT_TANH_HALF_ROWS_ 287         /* |x| < 9: trunc(32 x) in [-287, 287] */
+#define TILT_TANH_LIM_BITS_ 0x41100000u  /* 9.0 */
+#define TILT_SIGMOID_SCALE_ 16.0f
+#define TILT_SIGMOID_HALF_ROWS_ 255      /* |x| < 16: trunc(16 x) in [-255, 255] */
+#define TILT_SIGMOID_LIM_BITS_ 0x41800000u /* 16.0 */
 /* From these arguments on, tilt_tanhf returns +-1 and tilt_sigmoidf 1 (found on every float): the
  * table kernels return it at once. */
 #define TILT_TANH_ONE_BITS_ 0x41102CB4u    /* 9.010914 */
 #define TILT_SIGMOID_ONE_BITS_ 0x41851592u /* 16.635532 */
-#define TILT_SIGMOID_SCALE_ 16.0f
-#define TILT_SIGMOID_HALF_ROWS_ 255
-extern const float tilt_tanh_rows_[TILT_TANH_ROWS_][2][4];
+extern const float tilt_tanh_rows_[2 * TILT_TANH_HALF_ROWS_ + 1][4];
 extern const float tilt_sigmoid_rows_[2 * TILT_SIGMOID_HALF_ROWS_ + 1][4];
+
+/* One row's four floats: on the M4F one VLDM into four caller-saved registers (s0..s3 for sigmoid,
+ * s4..s7 for tanh, so that a sigmoid times a tanh, as in an LSTM cell, needs no register move; four
+ * VLDRs otherwise), elsewhere plain loads: the same values either way. */
+#if defined(__GNUC__) && defined(__arm__) && defined(__ARM_FP)
+#define TILT_ROW_LOAD_(p, c0, c1, c2, c3, r0, r1, r2, r3, list)                                    \
+    register float c0 __asm__(r0);                                                                 \
+    register float c1 __asm__(r1);                                                                 \
+    register float c2 __asm__(r2);                                                                 \
+    register float c3 __asm__(r3);                                                                 \
+    __asm__("vldmia %4, {" list "}" : "=t"(c0), "=t"(c1), "=t"(c2), "=t"(c3)                       \
+            : "r"(p), "m"(*(const float (*)[4])(p)))
+#else
+#define TILT_ROW_LOAD_(p, c0, c1, c2, c3, r0, r1, r2, r3, list)                                    \
+    const float c0 = (p)[0];                                                                       \
+    const float c1 = (p)[1];                                                                       \
+    const float c2 = (p)[2];                                                                       \
+    const float c3 = (p)[3]
+#endif
+
+/* fmaf(fmaf(fmaf(c3, t, c2), t, c1), t, c0) of row i of the tanh / sigmoid table (i may be negative:
+ * the middle row is row 0). __builtin_fmaf is C99's fmaf, exactly rounded: VFMA.F32 on the M4F, the
+ * FMA instruction (or libm's fmaf) on the host. */
+static inline float tilt_tanh_cubic_(const int32_t i, const float t)
+{
+    const float* const mid = tilt_tanh_rows_[TILT_TANH_HALF_ROWS_];   /* this form: one add per index on the M4F */
+    const float* const p = mid + 4 * i;
+    TILT_ROW_LOAD_(p, c0, c1, c2, c3, "s4", "s5", "s6", "s7", "s4-s7");
+    return __builtin_fmaf(__builtin_fmaf(__builtin_fmaf(c3, t, c2), t, c1), t, c0);
+}
+
+static inline float tilt_sigmoid_cubic_(const int32_t i, const float t)
+{
+    const float* const mid = tilt_sigmoid_rows_[TILT_SIGMOID_HALF_ROWS_];
+    const float* const p = mid + 4 * i;
+    TILT_ROW_LOAD_(p, c0, c1, c2, c3, "s0", "s1", "s2", "s3", "s0-s3");
+    return __builtin_fmaf(__builtin_fmaf(__builtin_fmaf(c3, t, c2), t, c1), t, c0);
+}
 
 static inline float tilt_tanhf_table_inline(const float x)
 {
-    /* |x| by vabs/andps (one instruction; gcc 12 for ARM takes a punned value used twice through the
-     * stack, so the bits of x and of |x| are read once each). */
-    const float a = __builtin_fabsf(x);
-    const uint32_t off = tilt_float_to_bits(a) - TILT_TANH_LO_BITS_;
-    if (off >= TILT_TANH_SPAN_BITS_) {
-        if (off >= TILT_TANH_TINY_OFF_) {
-            return x;
-        }
+    if (tilt_float_to_bits(__builtin_fabsf(x)) >= TILT_TANH_LIM_BITS_) { /* |x| >= 9, inf, NaN */
         /* saturated (a net's pre-activation often is): tilt_tanhf's +-1, without its branches */
-        return (off - (TILT_TANH_ONE_BITS_ - TILT_TANH_LO_BITS_) <= (0x7F800000u - TILT_TANH_ONE_BITS_))
-                   ? tilt_copysignf(1.0f, x) : tilt_tanhf(x);
+        const uint32_t off = tilt_float_to_bits(__builtin_fabsf(x)) - TILT_TANH_ONE_BITS_;
+        return (off <= (0x7F800000u - TILT_TANH_ONE_BITS_)) ? tilt_copysignf(1.0f, x) : tilt_tanhf(x);
     }
     {
-        const float* const c = tilt_tanh_rows_[off >> TILT_TANH_SHIFT_][tilt_float_to_bits(x) >> 31];
-        const float t = (float)(off & ((1u << TILT_TANH_SHIFT_) - 1u));
-        return ((c[3] * t + c[2]) * t + c[1]) * t + c[0];
+        const float y = x * TILT_TANH_SCALE_;     /* exact */
+        const int32_t i = (int32_t)y;             /* truncation, |y| < 288 */
+        const float t = y - (float)i;             /* exact: i and y have the same sign and |i| <= |y| < |i| + 1 */
+        return tilt_tanh_cubic_(i, t);
     }
 }
 
 static inline float tilt_sigmoidf_table_inline(const float x)
 {
-    if (tilt_float_to_bits(__builtin_fabsf(x)) >= 0x41800000u) { /* |x| >= 16, inf, NaN */
-        /* x >= 16.635532 up to +inf: tilt_sigmoidf's 1, without its exp (the bits of x and of
-         * |x| are read once each, see tilt_tanhf_table_inline) */
+    if (tilt_float_to_bits(__builtin_fabsf(x)) >= TILT_SIGMOID_LIM_BITS_) { /* |x| >= 16, inf, NaN */
+        /* x >= 16.635532 up to +inf: tilt_sigmoidf's 1, without its exp */
         const uint32_t off = tilt_float_to_bits(x) - TILT_SIGMOID_ONE_BITS_;
         return (off <= (0x7F800000u - TILT_SIGMOID_ONE_BITS_)) ? 1.0f : tilt_sigmoidf(x);
     }
     {
         const float y = x * TILT_SIGMOID_SCALE_;  /* exact */
         const int32_t i = (int32_t)y;             /* truncation, |y| < 256 */
-        const float t = y - (float)i;             /* exact: i and y have the same sign and |i| <= |y| < |i| + 1 */
-        const float* const c = (tilt_sigmoid_rows_ + TILT_SIGMOID_HALF_ROWS_)[i];
-        return ((c[3] * t + c[2]) * t + c[1]) * t + c[0];
+        const float t = y - (float)i;             /* exact, as above */
+        return tilt_sigmoid_cubic_(i, t);
+    }
+}
+
+/* The same two kernels of an argument given already times the table's scale, y = 32 x (tanh) and
+ * y = 16 x (sigmoid): the fast LSTM kernel folds the scale into its gate weights (a power of two, so
+ * exactly). tilt_tanhf_table32_inline(32 x) == tilt_tanhf_table_inline(x) and
+ * tilt_sigmoidf_table16_inline(16 x) == tilt_sigmoidf_table_inline(x) bit for bit for every x whose
+ * scaled value is finite (tests/compiled/test_tilt_math.py). */
+#define TILT_TANH_LIM32_BITS_ 0x43900000u    /* 288.0 = 32 * 9 */
+#define TILT_SIGMOID_LIM16_BITS_ 0x43800000u /* 256.0 = 16 * 16 */
+static inline float tilt_tanhf_table32_inline(const float y)
+{
+    if (tilt_float_to_bits(__builtin_fabsf(y)) >= TILT_TANH_LIM32_BITS_) { /* |y| >= 288, inf, NaN */
+        return tilt_tanhf_table_inline(y * (1.0f / TILT_TANH_SCALE_));     /* exact; its |x| >= 9 path */
+    }
+    {
+        const int32_t i = (int32_t)y;             /* truncation, |y| < 288 */
+        const float t = y - (float)i;             /* exact */
+        return tilt_tanh_cubic_(i, t);
+    }
+}
+
+static inline float tilt_sigmoidf_table16_inline(const float y)
+{
+    if (tilt_float_to_bits(__builtin_fabsf(y)) >= TILT_SIGMOID_LIM16_BITS_) { /* |y| >= 256, inf, NaN */
+        return tilt_sigmoidf_table_inline(y * (1.0f / TILT_SIGMOID_SCALE_));   /* exact; its |x| >= 16 path */
+    }
+    {
+        const int32_t i = (int32_t)y;             /* truncation, |y| < 256 */
+        const float t = y - (float)i;             /* exact */
+        return tilt_sigmoid_cubic_(i, t);
     }
 }
 

@@ -442,7 +442,7 @@ def _host_hashes(tmp_path: Path, cc: str, opt: str = "-O2", flags=tuple(toolchai
     exe = tmp_path / f"xcheck_{cc}{opt}{abs(hash(tuple(flags)))}"
     toolchain.run_compiler([cc, opt, *toolchain.STRICT_WARNINGS, *flags,
                             f"-I{toolchain.FIRMWARE}", str(SRC), str(tmp_path / "xcheck.c"),
-                            str(tmp_path / "host_main.c"), "-o", str(exe)])
+                            str(tmp_path / "host_main.c"), "-o", str(exe), "-lm"])   # fmaf without -mfma
     out = subprocess.run([str(exe)], capture_output=True, text=True, check=True, timeout=60).stdout
     return out.split()
 
@@ -485,7 +485,7 @@ def test_same_bits_under_asan_and_ubsan(tmp_path):
     toolchain.run_compiler([toolchain.HOST_CC, "-O1", "-g", "-fsanitize=address,undefined",
                             "-fno-sanitize-recover=all", *toolchain.STRICT_WARNINGS, *toolchain.DETERMINISM,
                             f"-I{toolchain.FIRMWARE}", str(SRC), str(tmp_path / "xcheck.c"),
-                            str(tmp_path / "host_main.c"), "-o", str(exe)])
+                            str(tmp_path / "host_main.c"), "-o", str(exe), "-lm"])
     san = subprocess.run([str(exe)], capture_output=True, text=True, check=True, timeout=120).stdout.split()
     assert san == _host_hashes(tmp_path, "gcc")
 
@@ -525,6 +525,8 @@ GOLDEN_HASHES = {
         "0f406a21", "30029612"],
     5: ["6e40ac5e", "1c17ea89", "ee516504", "87cf479b", "aaf12b95", "6d4b93ef", "dda4275e",
         "0f406a21", "30029612"],   # revision 5 only adds functions
+    6: ["6e40ac5e", "1c17ea89", "ee516504", "87cf479b", "aaf12b95", "6d4b93ef", "dda4275e",
+        "0f406a21", "30029612"],   # revision 6 changes only the table kernels (TABLE_GOLDEN_HASHES)
 }
 
 
@@ -595,6 +597,22 @@ def test_tanh_table_is_odd_bitwise(vlib):
                           (-vlib.call1("tilt_tanhf_table", x)).view(np.uint32))
 
 
+def test_prescaled_table_kernels_equal_the_table_kernels_bitwise(vlib):
+    """tilt_tanhf_table32_inline(32 x) == tilt_tanhf_table(x), tilt_sigmoidf_table16_inline(16 x) ==
+    tilt_sigmoidf_table(x), bit for bit (the fast LSTM kernel's gates, their scale folded into the weights):
+    random bit patterns (scaled value finite), every 16th float of the tables' ranges, and their edges."""
+    rng = np.random.default_rng(15)
+    x = rng.integers(0, 2**32, 2_000_000, dtype=np.uint64).astype(np.uint32).view(np.float32)
+    x = np.concatenate([x, _all_floats_between(2.0 ** -20, 20.0, step=16), np.float32([0.0, np.inf, np.nan])])
+    x = np.concatenate([x, -x])
+    for name, scaled, s in (("tilt_tanhf_table", "tilt_tanhf_table32_inline", 32.0),
+                            ("tilt_sigmoidf_table", "tilt_sigmoidf_table16_inline", 16.0)):
+        with np.errstate(over="ignore"):
+            y = (x * np.float32(s)).astype(np.float32)
+        keep = np.isfinite(y) | ~np.isfinite(x)
+        assert np.array_equal(vlib.call1(scaled, y[keep]).view(np.uint32), vlib.call1(name, x[keep]).view(np.uint32)), name
+
+
 def test_table_kernel_results_stay_in_range(vlib):
     rng = np.random.default_rng(12)
     x = rng.integers(0, 2**32, 1_000_000, dtype=np.uint64).astype(np.uint32).view(np.float32)
@@ -656,28 +674,33 @@ def _table_hashes(tmp_path: Path, build: str) -> list[str]:
         opt = build.split()[1]
         elf = build_program(f"xtable{opt}", [tmp_path / "xcheck_table.c", tmp_path / "arm_main.c"], opt=opt, build_dir=tmp_path)
         return run_program(elf).split()[:2]
-    cc, opt = build.split()
-    exe = tmp_path / f"xtable_{cc}{opt}"
-    toolchain.run_compiler([cc, opt, *toolchain.STRICT_WARNINGS, *toolchain.DETERMINISM, f"-I{toolchain.FIRMWARE}",
-                            str(SRC), str(tmp_path / "xcheck_table.c"), str(tmp_path / "host_main.c"), "-o", str(exe)])
+    cc, opt, *extra = build.split()
+    exe = tmp_path / f"xtable_{cc}{opt}{''.join(extra)}"
+    toolchain.run_compiler([cc, opt, *extra, *toolchain.STRICT_WARNINGS, *toolchain.DETERMINISM, f"-I{toolchain.FIRMWARE}",
+                            str(SRC), str(tmp_path / "xcheck_table.c"), str(tmp_path / "host_main.c"), "-o", str(exe),
+                            "-lm"])   # fmaf: a libm call without -mfma
     return subprocess.run([str(exe)], capture_output=True, text=True, check=True, timeout=60).stdout.split()[:2]
 
 
-# Output-bit fingerprint of the table kernels (TABLE_XCHECK_C), recorded at TILT_MATH_REVISION 5.
-TABLE_GOLDEN_HASHES = {5: ["69a2be7d", "10c86c6d"]}
+# Output-bit fingerprint of the table kernels (TABLE_XCHECK_C) per TILT_MATH_REVISION.
+TABLE_GOLDEN_HASHES = {5: ["69a2be7d", "10c86c6d"],
+                       6: ["9459add3", "87fdc139"]}   # fmaf cubics on uniform segments (issue 14)
 
 
 def test_table_kernels_bit_identical_on_gcc_clang_and_cortex_m4f(tmp_path):
     ref = _table_hashes(tmp_path, "gcc -O2")
     builds = ["gcc -O0", "gcc -O3", "clang -O2", "clang -O0", "m4f -O2", "m4f -Os", "m4f -O0"]
+    if _host_has_fma():   # fmaf as the FMA instruction (hil/build.py's host flag) instead of libm's: the same bits
+        builds += ["gcc -O2 -mfma", "clang -O2 -mfma", "gcc -O3 -march=native"]
     assert {b: _table_hashes(tmp_path, b) for b in builds} == {b: ref for b in builds}
     revision = int(re.search(r"#define TILT_MATH_REVISION (\d+)", HDR.read_text()).group(1))
     assert ref == TABLE_GOLDEN_HASHES[revision]
 
 
 # M4F instructions per call, net of the call overhead (math_bench.arm_cost_table, same inputs as the
-# reference kernels'): measured 21.0 (tanh) and 20.0 (sigmoid) against 52.0 and 54.0 in the same run.
-TABLE_COST_BOUNDS = {"tilt_tanhf_table": 22, "tilt_sigmoidf_table": 21}
+# reference kernels'): measured 15.0 (tanh) and 14.0 (sigmoid) against 52.0 and 54.0 in the same run
+# (revision 5's table kernels: 21.0 and 20.0).
+TABLE_COST_BOUNDS = {"tilt_tanhf_table": 15, "tilt_sigmoidf_table": 14}
 
 
 def test_table_kernels_cost_on_the_cortex_m4f(tmp_path):
@@ -685,16 +708,21 @@ def test_table_kernels_cost_on_the_cortex_m4f(tmp_path):
     for name, bound in TABLE_COST_BOUNDS.items():
         row = table[name]
         assert row["tilt"] <= bound, (name, row)
-        assert row["ratio_to_reference"] <= 0.45, (name, row)   # vs today's kernel, this run
+        assert row["ratio_to_reference"] <= 0.3, (name, row)   # vs today's kernel, this run
 
 
 def test_table_kernels_cost_on_the_host(tmp_path):
-    exe = math_bench.build_driver(tmp_path)
+    """Built as the host firmware is (hil.build.host_fma_flags: -mfma when the CPU has FMA), the table
+    kernels cost at most 0.6 of today's; without FMA their three fmaf are libm calls and the bound is
+    today's cost."""
+    from hil.build import host_fma_flags
+    exe = math_bench.build_driver(tmp_path, host_fma_flags())
+    bound = 0.6 if host_fma_flags() else 1.0
     base = math_bench.callgrind_instructions(exe, "identity", tmp_path) / math_bench.N_CALLS
     for name, today in (("tilt_tanhf_table", "tilt_tanhf"), ("tilt_sigmoidf_table", "tilt_sigmoidf")):
         new = math_bench.callgrind_instructions(exe, name, tmp_path) / math_bench.N_CALLS - base
         old = math_bench.callgrind_instructions(exe, today, tmp_path) / math_bench.N_CALLS - base
-        assert new <= 0.6 * old, (name, new, old)
+        assert new <= bound * old, (name, new, old)
 
 
 # ---- tilt_sincosf: tilt_sinf and tilt_cosf in one call ----------------------------------------------
