@@ -26,8 +26,9 @@ void tilt_traj_eval(const tilt_traj_t *const traj, const uint32_t step, const fl
         const float amp = traj->amplitude[i];
         const float nu = traj->frequency[i];
         const float arg = nu * t + traj->phase[i];
-        const float sn = tilt_sinf(arg);
-        const float cs = tilt_cosf(arg);
+        float sn;
+        float cs;
+        tilt_sincosf(arg, &sn, &cs);   /* tilt_sinf's and tilt_cosf's bits, one reduction */
         ref[i] = traj->offset[i] + amp * sn;
         ref[TILT_TRAJ_NAXES + i] = (amp * nu) * cs;
         ref[2 * TILT_TRAJ_NAXES + i] = -((amp * nu) * nu) * sn;

@@ -5,7 +5,8 @@
  *   x_d,i      = offset_i + A_i sin(nu_i t + phase_i)
  *   x_d_dot,i  = A_i nu_i cos(nu_i t + phase_i)
  *   x_d_ddot,i = -A_i nu_i^2 sin(nu_i t + phase_i)
- * evaluated in float32 with tilt_sinf/tilt_cosf (tilt_math.h), so every target (SIL on x86-64,
+ * evaluated in float32 with tilt_sincosf (tilt_math.h: tilt_sinf's and tilt_cosf's bits, one argument
+ * reduction), so every target (SIL on x86-64,
  * PIL on the Cortex-M4F) produces the same bits.
  *
  * Time is derived from the step counter, never accumulated (an accumulated t += dt drifts and its
@@ -37,7 +38,7 @@ extern "C" {
 /* The step's time t = (float)step * dt (s). */
 float tilt_traj_time(uint32_t step, float dt);
 
-/* ref = [x_d, x_d_dot, x_d_ddot] at step `step` of period dt. Cost: 6 tilt_sinf + 6 tilt_cosf
+/* ref = [x_d, x_d_dot, x_d_ddot] at step `step` of period dt. Cost: 6 tilt_sincosf
  * + 30 multiplies/adds. Non-finite trajectory values give non-finite ref entries (the controller
  * rejects those). */
 void tilt_traj_eval(const tilt_traj_t *traj, uint32_t step, float dt, float ref[TILT_TRAJ_NREF]);
