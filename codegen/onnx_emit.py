@@ -263,6 +263,13 @@ FAST_ROW_MAX_K = 7       # up to this many inputs a dense layer goes output by o
 VLDM_FIRST = 16          # VLDM loads into s16..s31 (callee-saved: the kernels' own calls keep them)
 VLDM_MAX = 16
 ASM_GUARD = "#if defined(__GNUC__) && defined(__arm__) && defined(__ARM_FP)"
+# The LSTM's gate rows (weights and bias) times the activation tables' scales (i, o: 16 for sigmoid,
+# c: 32 for tanh; powers of two, so exact), the gates then taken by tilt_*_table{16,32}_inline: the
+# scaling multiply of three of the cell's four activations is done by the weights. The same bits as
+# the unscaled gates (every fmaf of the chain scales exactly unless a partial sum is subnormal, where
+# the sigmoid/tanh result is the same anyway; tests/codegen/test_onnx_c.py compares both).
+LSTM_GATE_PRESCALE = True
+LSTM_GATE_SCALES = (16.0, 32.0, 16.0)     # gates i, c, o
 
 
 def _folded(op: Op) -> str:
@@ -292,6 +299,7 @@ class _FastEmitter(_Emitter):
     def __init__(self, plan: Plan, name: str, upper: str):
         super().__init__(plan, name, upper)
         self.tanh, self.sigmoid = "tilt_tanhf_table_inline", "tilt_sigmoidf_table_inline"
+        self.prescale = LSTM_GATE_PRESCALE
         self.packed: list[tuple[str, str, np.ndarray]] = []     # (array, size macro, floats)
         self.used: set[str] = set()
 
@@ -471,12 +479,13 @@ class _FastEmitter(_Emitter):
         a, c = dense.attrs, cell.attrs
         K, H = a["k"], c["h"]
         W, b = self.p.consts[a["w"]], self.p.consts[a["bias"]]       # (K, 3H) columns i, c, o; (3H,)
+        scales = LSTM_GATE_SCALES if self.prescale else (1.0, 1.0, 1.0)
         unit = []
         for j in range(H):
             for g in range(3):
                 col = g * H + j
-                unit += [b[col], *W[:, col]]
-        arr, _ = self.pack("g", unit, f"{cell.node}: per unit b_i, w_i[{K}], b_c, w_c[{K}], b_o, w_o[{K}]")
+                unit += [np.float32(scales[g]) * np.float32(v) for v in (b[col], *W[:, col])]
+        arr, _ = self.pack("g", unit, f"{cell.node}: per unit b_i, w_i[{K}], b_c, w_c[{K}], b_o, w_o[{K}]" + (" (times 16, 32, 16)" if self.prescale else ""))
         hm = self.size_macro("HIDDEN", H, "LSTM hidden size")
         x, h = self.cexpr(dense.reads[0]), self.cexpr(cell.out)
         cb = self.cexpr(c["c"]) if c["c"] else None
@@ -503,10 +512,12 @@ class _FastEmitter(_Emitter):
         L.append(f"            /* {cell.node} gates i, c, o: W x + b */")
         for gi, z in enumerate(("zi", "zc", "zo")):
             L.append(f"            const float {z} = {_fma_chain(names[gi][0], [(names[gi][k + 1], f'x{k}') for k in range(K)])};")
-        L += [f"            /* {cell.node} cell: c = i*g, h = o*tanh(c) */",
-              f"            const float cj = {self.sigmoid}(zi) * {self.tanh}(zc);",
+        sg, tg = ("tilt_sigmoidf_table16_inline", "tilt_tanhf_table32_inline") if self.prescale else (self.sigmoid, self.tanh)
+        L += [f"            /* {cell.node} cell: c = i*g, h = o*tanh(c)"
+              + (" (zi, zo: 16 x, zc: 32 x, folded into the rows) */" if self.prescale else " */"),
+              f"            const float cj = {sg}(zi) * {tg}(zc);",
               *([f"            {cb}[j] = cj;"] if cb else []),
-              f"            {h}[j] = {self.sigmoid}(zo) * {self.tanh}(cj);",
+              f"            {h}[j] = {sg}(zo) * {self.tanh}(cj);",
               "        }", "    }"]
         return L
 

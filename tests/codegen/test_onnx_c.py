@@ -15,6 +15,7 @@ from codegen import filters, onnx_emit, onnx_export, onnx_measure, onnx_plan, ru
 from tiltctl.common import toolchain
 from codegen.spec import SpecError
 from random_nets import inputs_for, make_net
+from tiltctl.app.benchmarks import math_bench
 
 NETS = [("mlp", "a"), ("mlp", "G"), ("lstm", "a"), ("lstm", "G")]
 N_CHECK = 1000
@@ -140,6 +141,89 @@ def test_c_matches_onnxruntime_on_1000_inputs(built):
         assert err <= built.tol
     else:                                   # the self-test's 32 steps stay within its tolerance
         assert float(np.max(np.abs(got[:32].astype(np.float64) - ref[:32]))) <= built.tol
+
+
+# ---- the C-vs-onnxruntime tolerance, derived from the activation kernels' ulp bounds -------------
+
+U32 = 2.0 ** -24
+# Max error in ulp of each kernel's activations over every float32 input that matters (exhaustive runs;
+# asserted by tests/compiled/test_tilt_math.py): the fast kernel's table kernels, the reference
+# kernel's tilt_tanhf / tilt_sigmoidf (tilt_math.h).
+ACT_ULP = {"fast": {"tanh": math_bench.TABLE_MAX_ULP["tilt_tanhf_table"],
+                    "sigmoid": math_bench.TABLE_MAX_ULP["tilt_sigmoidf_table"]},
+           "reference": {"tanh": 1.33, "sigmoid": 2.48}}
+
+
+def _gamma(n: int) -> float:
+    return n * U32 / (1.0 - n * U32)
+
+
+def _act_err(v, ulps: float):
+    """<= ulps ulp(v): ulp(v) <= 2^-23 |v| for a normal float, 2^-149 below."""
+    return ulps * (2.0 ** -23 * np.abs(v) + 2.0 ** -149)
+
+
+def error_bound(model: onnx.ModelProto, xs: np.ndarray, act_ulp: dict):
+    """(exact, bound): the stateless PDP graph (Sub, Div, then Gemm+Tanh layers or a zero-state LSTM
+    and a Gemm head, then Mul, Add) evaluated exactly (float64 on its float32 constants), and a
+    first-order bound on |C - exact| per output: every float32 operation rounds once (<= u relative;
+    a dot product of n terms, bias included, with either kernel's order and fusing: <= gamma_n sum|terms|,
+    Higham 3.1), each activation adds its kernel's ulp bound, errors propagate through |W|, tanh' <= 1,
+    sigmoid' <= 1/4 and the products' operands. The C-vs-onnxruntime tolerance follows by the triangle
+    inequality: |C - ort| <= bound + |ort - exact|."""
+    w = {t.name: numpy_helper.to_array(t).astype(np.float64) for t in model.graph.initializer}
+    nodes = {n.op_type: n for n in model.graph.node}
+    x = xs.astype(np.float64)
+    sub, div = nodes["Sub"], nodes["Div"]
+    z = (x - w[sub.input[1]]) / w[div.input[1]]
+    dz = 2.0 * U32 * np.abs(z)
+    tanh_b, sig_b = act_ulp["tanh"], act_ulp["sigmoid"]
+    gemms = [n for n in model.graph.node if n.op_type == "Gemm"]
+    if "LSTM" in nodes:
+        lstm = nodes["LSTM"]
+        W, B = w[lstm.input[1]][0], w[lstm.input[3]][0]          # (4H, I) gates i, o, f, c; (8H,)
+        H, K = W.shape[0] // 4, W.shape[1]
+        b = B[:4 * H] + B[4 * H:]
+        g = z @ W.T + b
+        dg = dz @ np.abs(W.T) + _gamma(K + 1) * (np.abs(z) @ np.abs(W.T) + np.abs(b)) + U32 * np.abs(b)
+        (gi, go, _gf, gc), (di, do, _df, dc) = np.split(g, 4, axis=1), np.split(dg, 4, axis=1)
+        si, so, tc = 1.0 / (1.0 + np.exp(-gi)), 1.0 / (1.0 + np.exp(-go)), np.tanh(gc)
+        dsi, dso, dtc = di / 4 + _act_err(si, sig_b), do / 4 + _act_err(so, sig_b), dc + _act_err(tc, tanh_b)
+        cc = si * tc
+        dcc = np.abs(si) * dtc + np.abs(tc) * dsi + U32 * np.abs(cc)
+        tcc = np.tanh(cc)
+        dtcc = dcc + _act_err(tcc, tanh_b)
+        z = so * tcc
+        dz = np.abs(so) * dtcc + np.abs(tcc) * dso + U32 * np.abs(z)
+    for k, gm in enumerate(gemms):
+        Wk, bk = w[gm.input[1]], w[gm.input[2]]                   # (N, K) (transB), (N,)
+        y = z @ Wk.T + bk
+        dy = dz @ np.abs(Wk.T) + _gamma(Wk.shape[1] + 1) * (np.abs(z) @ np.abs(Wk.T) + np.abs(bk))
+        if k < len(gemms) - 1:                                     # the MLP's hidden layers: tanh
+            z = np.tanh(y)
+            dz = dy + _act_err(z, tanh_b)
+        else:
+            z, dz = y, dy
+    s, m = w[nodes["Mul"].input[1]], w[nodes["Add"].input[1]]
+    out = z * s + m
+    return out, (1.0 + 1e-6) * (np.abs(s) * dz + U32 * np.abs(z * s) + U32 * np.abs(out))
+
+
+def test_c_within_the_error_bound_derived_from_the_activations_ulp(built):
+    """|C - exact| <= error_bound and |C - onnxruntime| <= error_bound + |onnxruntime - exact|, output by
+    output, on 1000 inputs of each stateless net and kernel: the tolerance follows from the kernels'
+    measured ulp bounds (ACT_ULP), it is not fitted to the C."""
+    if built.stateful:
+        return                      # a carried (h, c): the one-step bound does not apply (C_ORT_REL_STATEFUL)
+    model = onnx.load_from_string(built.data) if isinstance(built.data, bytes) else built.data
+    exact, bound = error_bound(model, built.xs, ACT_ULP[built.kernel])
+    got = built.host(built.xs).astype(np.float64)
+    ort = onnx_export.golden(built.data, onnx_plan.analyze(built.data), built.xs).astype(np.float64)
+    err = np.abs(got - exact)
+    print(f"{built.name}/{built.kernel}: max |C - exact| / bound = {float(np.max(err / bound)):.3g}, "
+          f"max |C - ort| = {float(np.max(np.abs(got - ort))):.3g}, max bound = {float(np.max(bound)):.3g}")
+    assert np.all(err <= bound)
+    assert np.all(np.abs(got - ort) <= bound + np.abs(ort - exact))
 
 
 def test_measure_helper_agrees(built, tmp_path):
@@ -273,11 +357,30 @@ def test_zero_state_lstm_drops_R_and_the_forget_gate(which):
     # the fast kernel: the same floats (packed in load order), no R, the cell fused per unit
     fast = onnx_emit.generate(data, name, kernel="fast")[f"tilt_nn_lstm_{which.lower()}.c"]
     assert "nn_r" not in fast and f"{4 * H * H + H * I + H} floats left out" in fast
-    assert fast.count("tilt_sigmoidf_table_inline(") == 2 and fast.count("tilt_tanhf_table_inline(") == 2
+    assert fast.count("tilt_sigmoidf_table16_inline(") == 2 and fast.count("tilt_tanhf_table32_inline(") == 1
+    assert fast.count("tilt_tanhf_table_inline(") == 1          # tanh(c): c is not a dense layer's output
     assert "gf" not in re.findall(r"\b\w+\b", fast)
     assert sum(len(re.findall(r"-?\d[\d.e+-]*f\b", body))
                for body in re.findall(r"static const float \w+(?:\[\w+\])+ = \{(.*?)\};", fast, re.S)) \
         == m["params_emitted"]
+
+
+@pytest.mark.parametrize("which", ["a", "G"])
+def test_prescaled_lstm_gates_give_the_same_bits(which, tmp_path, monkeypatch):
+    """The fast LSTM's gate rows times 16, 32, 16 (onnx_emit.LSTM_GATE_PRESCALE) give bit for bit the
+    outputs of the unscaled rows with the unscaled table kernels, on 4000 inputs (1000 of them 30x wider
+    than the training data, saturating the gates)."""
+    net = make_net("lstm", which)
+    data = onnx_export.export(net)
+    xs = inputs_for(net, 3000, seed=5)
+    xs = np.concatenate([xs, 30.0 * inputs_for(net, 1000, seed=6)]).astype(np.float32)
+    scaled = onnx_emit.generate(data, f"lstm_{which}")
+    monkeypatch.setattr(onnx_emit, "LSTM_GATE_PRESCALE", False)
+    plain = onnx_emit.generate(data, f"lstm_{which}")
+    assert "table16" in scaled[f"tilt_nn_lstm_{which.lower()}.c"] and "table16" not in plain[f"tilt_nn_lstm_{which.lower()}.c"]
+    got = onnx_measure.load_host_net(data, f"lstm_{which}", tmp_path / "s", files=scaled)(xs)
+    want = onnx_measure.load_host_net(data, f"lstm_{which}", tmp_path / "p", files=plain)(xs)
+    assert np.array_equal(got.view(np.uint32), want.view(np.uint32))
 
 
 def test_stateful_reset_restarts_the_sequence(tmp_path):
