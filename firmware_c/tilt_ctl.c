@@ -46,13 +46,15 @@ static bool tilt_ctl_all_finite_(const float* const v, const int32_t n);
 static tilt_ctl_model_state_t* tilt_ctl_model_state_(tilt_ctl_t* const ctl);
 static void tilt_ctl_servo_to_safe_(tilt_ctl_t* const ctl);
 
+/* Branch-free (issue 14: half the cost of a short-circuit loop): the exponent field plus one carries
+ * into bit 31 exactly when it is all ones (inf, NaN). */
 static bool tilt_ctl_all_finite_(const float* const v, const int32_t n)
 {
-    bool ok = true;
+    uint32_t carry = 0u;
     for (int32_t i = 0; i < n; ++i) {
-        ok = ok && tilt_isfinitef(v[i]);
+        carry |= (tilt_float_to_bits(v[i]) & 0x7F800000u) + 0x00800000u;
     }
-    return ok;
+    return (carry & 0x80000000u) == 0u;
 }
 
 static tilt_ctl_model_state_t* tilt_ctl_model_state_(tilt_ctl_t* const ctl)
