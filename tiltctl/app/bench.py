@@ -326,13 +326,19 @@ def _tool_version(cmd) -> str | None:
         return None
 
 
+def host_fma_flags() -> list[str]:
+    from hil.build import host_fma_flags as flags
+    return flags()
+
+
 def environment() -> dict:
     """What the deterministic figures depend on besides the sources."""
     return {"gcc": _tool_version(["gcc", "--version"]),
             "arm_gcc": _tool_version(["arm-none-eabi-gcc", "--version"]),
             "qemu": _tool_version(["qemu-system-arm", "--version"]),
             "valgrind": _tool_version(["valgrind", "--version"]),
-            "machine": platform.machine()}
+            "machine": platform.machine(),
+            "host_flags": " ".join(host_fma_flags())}   # the callgrind figures' build (the host firmware's)
 
 
 def deterministic_figures(work: Path | None = None, progress: bool = False) -> dict:
@@ -345,9 +351,12 @@ def deterministic_figures(work: Path | None = None, progress: bool = False) -> d
     * net_mlp_a_callgrind_instr: x86-64 instructions per inference of a seeded-random mlp a-net's
       generated C (callgrind, DET_NET_REPS inputs), net_mlp_a_m4f_instr: the same on the M4F (QEMU
       -icount), net_mlp_a_c_bytes: its generated C's bytes, net_mlp_a_macs (the default, fast kernel);
+      the host builds take the host firmware's flags (hil.build.host_fma_flags: -mfma when the CPU has
+      FMA, so fmaf is one instruction, not a libm call; environment()["host_flags"]);
     * net_<arch>_<net>_<kernel>_m4f_instr(_per_mac): the four seeded PDP nets' M4F instructions per
       inference (and per live MAC) with each kernel, built in this run, and their fast / reference
-      ratio net_<arch>_<net>_m4f_fast_vs_reference_ratio."""
+      ratio net_<arch>_<net>_m4f_fast_vs_reference_ratio; net_lstm_g_<kernel>_callgrind_instr: the
+      seeded LSTM G-net's x86-64 instructions per inference with each kernel (callgrind)."""
     from hil.budget import memory_usage
     from hil.build import build_firmware
 
@@ -389,7 +398,7 @@ def deterministic_figures(work: Path | None = None, progress: bool = False) -> d
     fn = f"tilt_nn_{name}_run"
     (d / "drv.c").write_text(nn_bench._driver(fn, f"tilt_nn_{name}.h", net.n_in, net.n_out, xs))
     exe = toolchain.compile_host_exe([d / "drv.c", d / f"tilt_nn_{name}.c", toolchain.FIRMWARE / "tilt_math.c"],
-                                     d / "bench", include_dirs=[d, toolchain.FIRMWARE])
+                                     d / "bench", include_dirs=[d, toolchain.FIRMWARE], extra_flags=host_fma_flags())
     total, _ = nn_bench._callgrind(exe, fn, d)
     out[f"net_{key}_callgrind_instr_total"] = int(total)
     out[f"net_{key}_callgrind_instr"] = total / DET_NET_REPS
@@ -418,6 +427,15 @@ def deterministic_figures(work: Path | None = None, progress: bool = False) -> d
             out[f"net_{key}_{kernel}_m4f_instr"] = arm["instr_per_inference"]
             out[f"net_{key}_{kernel}_m4f_instr_per_mac"] = arm["instr_per_inference"] / macs
             out[f"net_{key}_{kernel}_m4f_bit_mismatches_vs_host"] = int(arm["mismatches"])
+            if (arch, which) == ("lstm", "G"):     # the issue's host figure: callgrind, the host firmware's flags
+                fn = f"tilt_nn_{name}_run"
+                (d / "drv.c").write_text(nn_bench._driver(fn, f"tilt_nn_{name}.h", net.n_in, net.n_out, xs))
+                exe = toolchain.compile_host_exe([d / "drv.c", d / "lib" / f"tilt_nn_{name}.c",
+                                                  toolchain.FIRMWARE / "tilt_math.c"], d / "bench",
+                                                 include_dirs=[d / "lib", toolchain.FIRMWARE],
+                                                 extra_flags=host_fma_flags())
+                total, _ = nn_bench._callgrind(exe, fn, d)
+                out[f"net_{key}_{kernel}_callgrind_instr"] = total / DET_NET_REPS
         out[f"net_{key}_m4f_fast_vs_reference_ratio"] = per["fast"] / per["reference"]
     return out
 
