@@ -259,6 +259,7 @@ KERNELS = ("fast", "reference")
 DEFAULT_KERNEL = "fast"
 FAST_BLOCK = 8           # outputs per block of a wide dense layer: 8 sums + 2 x 8 weights in S registers
 FAST_X_STEP = 4          # inputs per iteration of a wide layer's loop: one VLDM of 4, two of 16 weights
+FAST_X_STEP_PLAIN = 8    # the same for a layer whose stores fold no activation: one VLDM of 8, four of 16
 FAST_ROW_MAX_K = 7       # up to this many inputs a dense layer goes output by output, x in registers
 VLDM_FIRST = 16          # VLDM loads into s16..s31 (callee-saved: the kernels' own calls keep them)
 VLDM_MAX = 16
@@ -385,22 +386,30 @@ class _FastEmitter(_Emitter):
             n += 1
         return out
 
-    def _vldm(self, ptr: str, first: int, n: int, names: list[str], mem: str | None = None) -> str:
+    def _vldm(self, ptr: str, first: int, n: int, names: list[str], mem: str | None = None,
+              writeback: bool = True) -> str:
+        """VLDM of n floats at ptr into s<first>..: with writeback (ptr += n in the instruction), or
+        without (the caller advances ptr in C: in a loop whose body needs the pointer's register
+        elsewhere, gcc then adds to the pointer once instead of moving it in and out)."""
         outs = ", ".join(f'"=t"({r})' for r in names)
-        ins = f' : "m"(*(const float (*)[{n}]){mem})' if mem else ""
-        return f'__asm__("vldmia %0!, {{s{first}-s{first + n - 1}}}" : "+r"({ptr}), {outs}{ins});'
+        ins = f'"m"(*(const float (*)[{n}]){mem})' if mem else ""
+        if writeback:
+            return f'__asm__("vldmia %0!, {{s{first}-s{first + n - 1}}}" : "+r"({ptr}), {outs}{" : " + ins if ins else ""});'
+        ins = ", ".join(x for x in (f'"r"({ptr})', ins) if x)
+        return f'__asm__("vldmia %{len(names)}, {{s{first}-s{first + n - 1}}}" : {outs} : {ins});'
 
     def _regs(self, names: list[str], first: int, ind: str) -> list[str]:
         return [f'{ind}register float {r} __asm__("s{first + i}");' for i, r in enumerate(names)]
 
-    def _load(self, ptr: str, n: int, dst: list[str], ind: str, asm: bool = True) -> list[str]:
+    def _load(self, ptr: str, n: int, dst: list[str], ind: str, asm: bool = True, writeback: bool = True) -> list[str]:
         """dst[i] = ptr[i], ptr += n: one VLDM on ARM (when n fits s16..s31), C loads elsewhere.
         The weights are const arrays nothing writes, so the asm needs no memory input for them."""
         c_path = [f"{ind}const float {d} = {ptr}[{i}];" for i, d in enumerate(dst)] + [f"{ind}{ptr} += {n};"]
         if not asm or n > VLDM_MAX:
             return c_path
         regs = [f"r{i}" for i in range(n)]
-        return ["#if TILT_NN_VLDM", f"{ind}{self._vldm(ptr, VLDM_FIRST, n, regs)}",
+        return ["#if TILT_NN_VLDM", f"{ind}{self._vldm(ptr, VLDM_FIRST, n, regs, writeback=writeback)}",
+                *([] if writeback else [f"{ind}{ptr} += {n};"]),
                 *[f"{ind}const float {d} = r{i};" for i, d in enumerate(dst)], "#else", *c_path, "#endif"]
 
     def dense_fast(self, op: Op, chain, dst: str) -> list[str]:
@@ -437,7 +446,10 @@ class _FastEmitter(_Emitter):
         L = [f"    {{   /* {op.node}: {y} = W x + b, {K} -> {N}, in blocks of {FAST_BLOCK} outputs, "
              f"bias-first fmaf chains{folded} */",
              f"        const float* w = {arr};"]
-        S = FAST_X_STEP if K >= FAST_X_STEP else 2      # inputs per loop iteration: one VLDM of them
+        # inputs per loop iteration (one VLDM of them): 8 when the stores fold no activation (its code
+        # would need the registers the eight x take: measured, spills), else FAST_X_STEP
+        step = FAST_X_STEP_PLAIN if not any(c.kind == "unary" for c in chain) else FAST_X_STEP
+        S = step if K >= step else (FAST_X_STEP if K >= FAST_X_STEP else 2)
         xq = [f"q{q}" for q in range(S)]
         for j0, B in blocks:
             acc = [f"a{i}" for i in range(B)]
@@ -505,7 +517,7 @@ class _FastEmitter(_Emitter):
         L.append(f"        for (int32_t j = 0; j < {hm}; ++j) {{")
         names = [[f"u{gi}_{e}" for e in range(K + 1)] for gi in range(3)]
         if whole:
-            L += self._load("g", G, [n for gate in names for n in gate], "            ")
+            L += self._load("g", G, [n for gate in names for n in gate], "            ", writeback=False)
         else:
             for gi in range(3):
                 L += self._load("g", K + 1, names[gi], "            ", asm=K + 1 <= VLDM_MAX)

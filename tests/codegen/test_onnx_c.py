@@ -383,6 +383,22 @@ def test_prescaled_lstm_gates_give_the_same_bits(which, tmp_path, monkeypatch):
     assert np.array_equal(got.view(np.uint32), want.view(np.uint32))
 
 
+@pytest.mark.parametrize("arch", ["mlp", "lstm"])
+def test_wide_layer_input_step_keeps_the_bits(arch, tmp_path, monkeypatch):
+    """A wide layer's loop over 8 inputs per iteration (onnx_emit.FAST_X_STEP_PLAIN) or 4 adds the same
+    products in the same order: the same bits, on 4000 inputs."""
+    net = make_net(arch, "G")
+    data = onnx_export.export(net)
+    xs = np.concatenate([inputs_for(net, 3000, seed=7), 20.0 * inputs_for(net, 1000, seed=8)]).astype(np.float32)
+    eight = onnx_emit.generate(data, f"{arch}_g")
+    monkeypatch.setattr(onnx_emit, "FAST_X_STEP_PLAIN", 4)
+    four = onnx_emit.generate(data, f"{arch}_g")
+    assert eight != four
+    got = onnx_measure.load_host_net(data, f"{arch}_g", tmp_path / "8", files=eight)(xs)
+    want = onnx_measure.load_host_net(data, f"{arch}_g", tmp_path / "4", files=four)(xs)
+    assert np.array_equal(got.view(np.uint32), want.view(np.uint32))
+
+
 def test_stateful_reset_restarts_the_sequence(tmp_path):
     b = Built("lstm", "a", True, tmp_path)
     b.host.reset()
