@@ -315,15 +315,15 @@ static inline float tilt_sigmoidf_table_inline(const float x)
  * exactly). tilt_tanhf_table32_inline(32 x) == tilt_tanhf_table_inline(x) and
  * tilt_sigmoidf_table16_inline(16 x) == tilt_sigmoidf_table_inline(x) bit for bit for every x whose
  * scaled value is finite (tests/compiled/test_tilt_math.py). */
-#define TILT_TANH_LIM32_BITS_ 0x43900000u    /* 288.0 = 32 * 9 */
+#define TILT_TANH_LIM32_BITS_ 0x43800000u    /* 256.0 = 32 * 8 (an ARM immediate; 8 <= |x| < 9 takes tilt_tanhf_table_inline's table path) */
 #define TILT_SIGMOID_LIM16_BITS_ 0x43800000u /* 256.0 = 16 * 16 */
 static inline float tilt_tanhf_table32_inline(const float y)
 {
-    if (tilt_float_to_bits(__builtin_fabsf(y)) >= TILT_TANH_LIM32_BITS_) { /* |y| >= 288, inf, NaN */
-        return tilt_tanhf_table_inline(y * (1.0f / TILT_TANH_SCALE_));     /* exact; its |x| >= 9 path */
+    if (tilt_float_to_bits(__builtin_fabsf(y)) >= TILT_TANH_LIM32_BITS_) { /* |y| >= 256, inf, NaN */
+        return tilt_tanhf_table_inline(y * (1.0f / TILT_TANH_SCALE_));     /* exact */
     }
     {
-        const int32_t i = (int32_t)y;             /* truncation, |y| < 288 */
+        const int32_t i = (int32_t)y;             /* truncation, |y| < 256 */
         const float t = y - (float)i;             /* exact */
         return tilt_tanh_cubic_(i, t);
     }
