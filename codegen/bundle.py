@@ -157,9 +157,12 @@ def _model_unit(spec: ControllerSpec, spec_hash: str) -> dict[str, str]:
         C += [f"typedef char tilt_ctl_model_net_a_[({ua}_IN == {len(na.inputs)} && {ua}_OUT == {na.n_out}) ? 1 : -1];",
               f"typedef char tilt_ctl_model_net_g_[({ug}_IN == {len(ng.inputs)} && {ug}_OUT == {ng.n_out}) ? 1 : -1];", "",
               "static bool tilt_ctl_model_finite_(const float* const v, const int32_t n);", "",
+              "/* Branch-free (issue 14: half the cost of a short-circuit loop): the exponent field plus one",
+              " * carries into bit 31 exactly when it is all ones (inf, NaN). */",
               "static bool tilt_ctl_model_finite_(const float* const v, const int32_t n)", "{",
-              "    bool ok = true;", "    for (int32_t i = 0; i < n; ++i) {", "        ok = ok && tilt_isfinitef(v[i]);",
-              "    }", "    return ok;", "}", "",
+              "    uint32_t carry = 0u;", "    for (int32_t i = 0; i < n; ++i) {",
+              "        carry |= (tilt_float_to_bits(v[i]) & 0x7F800000u) + 0x00800000u;",
+              "    }", "    return (carry & 0x80000000u) == 0u;", "}", "",
               "void tilt_ctl_model_reset(tilt_ctl_model_state_t* const st)", "{",
               *([f"    {net_h[n.key]}_reset(&st->{n.key.lower()});" for n in stateful] or ["    (void)st;"]), "}", "",
               "/* The PDP networks (tiltctl/learning/nets.py): the a-net reads x[A_INPUTS] =",
@@ -181,7 +184,7 @@ def _model_unit(spec: ControllerSpec, spec_hash: str) -> dict[str, str]:
     h, c = "\n".join(H), "\n".join(C)
     own = {"tilt_ctl_model_reset", "tilt_ctl_model_affine", "tilt_ctl_model_finite_", "tilt_model_affine",
            "tilt_sinf", "tilt_cosf",
-           "tilt_isfinitef", "sizeof", *(f"tilt_nn_{n}_{s}" for n in NET_NAMES.values() for s in ("run", "step", "reset"))}
+           "tilt_isfinitef", "tilt_float_to_bits", "sizeof", *(f"tilt_nn_{n}_{s}" for n in NET_NAMES.values() for s in ("run", "step", "reset"))}
     smc_to_c.check_float32_clean(c, allowed_calls=smc_to_c.ALLOWED_CALLS | own)
     return {"tilt_ctl_model.h": h, "tilt_ctl_model.c": c}
 
