@@ -362,6 +362,19 @@ class _FastEmitter(_Emitter):
             cur, j = op.out, j + 1
         return chain, cur, j
 
+    def scale_offset(self, chain, n: int):
+        """(scale[n], offset[n]) when ``chain`` is exactly a Mul by a constant array then an Add of
+        one (the nets' output scaling: one fmaf per output), else None."""
+        if len(chain) != 2 or any(c.kind != "bin" for c in chain) or [c.attrs["sym"] for c in chain] != ["*", "+"]:
+            return None
+        vals = []
+        for c in chain:
+            other = c.attrs["b"] if c.attrs["a"][0] == "buf" else c.attrs["a"]
+            if other[0] != "arr" or other[1] not in self.p.consts or self.p.consts[other[1]].size != n:
+                return None
+            vals.append(np.asarray(self.p.consts[other[1]], np.float32).reshape(-1))
+        return vals
+
     def epilogue(self, chain, v: str, idx: str, ind: str) -> list[str]:
         """Statements applying ``chain`` to the float variable ``v`` of output ``idx``."""
         out, n = [], 0
@@ -436,12 +449,16 @@ class _FastEmitter(_Emitter):
                  f"            {y}[j] = v;", "        }", "    }"]
             return L
         # wide layer: blocks of FAST_BLOCK outputs {b[B], W[k][B] for each k}, k in index order
+        scaled = self.scale_offset(chain, N)
         data, blocks = [], []
         for j0 in range(0, N, FAST_BLOCK):
             B = min(FAST_BLOCK, N - j0)
             blocks.append((j0, B))
             data += [b[j0:j0 + B], W[:, j0:j0 + B].reshape(-1)]
-        arr, _ = self.pack("w", np.concatenate(data), f"{op.node}: per block of {FAST_BLOCK} outputs b[], W[k][]")
+            if scaled is not None:        # the output scaling's constants after the block's weights
+                data += [scaled[0][j0:j0 + B], scaled[1][j0:j0 + B]]
+        arr, _ = self.pack("w", np.concatenate(data), f"{op.node}: per block of {FAST_BLOCK} outputs b[], W[k][]"
+                           + (", then its scale[] and offset[]" if scaled is not None else ""))
         kk = self.size_macro(f"{a['w'].upper()[3:]}_K", K, f"{op.node}: inputs")
         L = [f"    {{   /* {op.node}: {y} = W x + b, {K} -> {N}, in blocks of {FAST_BLOCK} outputs, "
              f"bias-first fmaf chains{folded} */",
@@ -477,10 +494,17 @@ class _FastEmitter(_Emitter):
                 L += ["            {   /* an input left over by the loop */", "                const float xl = xp[0];",
                       *[f"                {acc[i]} = fmaf(w[{i}], xl, {acc[i]});" for i in range(B)],
                       f"                w += {B};", "                xp += 1;", "            }"]
-            for i in range(B):
-                L += [f"            {{", f"                float v = {acc[i]};",
-                      *self.epilogue(chain, "v", str(j0 + i), "                "),
-                      f"                {y}[{j0 + i}] = v;", "            }"]
+            if scaled is not None:            # y = acc * scale + offset, the constants by one VLDM
+                L += ["#if TILT_NN_VLDM", f"            {self._vldm('w', VLDM_FIRST, 2 * B, [f'r{i}' for i in range(2 * B)])}",
+                      *[f"            {y}[{j0 + i}] = fmaf({acc[i]}, r{i}, r{B + i});   /* {folded[2:]} */" for i in range(B)],
+                      "#else",
+                      *[f"            {y}[{j0 + i}] = fmaf({acc[i]}, w[{i}], w[{B + i}]);" for i in range(B)],
+                      f"            w += {2 * B};", "#endif"]
+            else:
+                for i in range(B):
+                    L += [f"            {{", f"                float v = {acc[i]};",
+                          *self.epilogue(chain, "v", str(j0 + i), "                "),
+                          f"                {y}[{j0 + i}] = v;", "            }"]
             L.append("        }")
         L.append("    }")
         return L

@@ -399,6 +399,22 @@ def test_wide_layer_input_step_keeps_the_bits(arch, tmp_path, monkeypatch):
     assert np.array_equal(got.view(np.uint32), want.view(np.uint32))
 
 
+@pytest.mark.parametrize("arch", ["mlp", "lstm"])
+def test_packed_output_scaling_keeps_the_bits(arch, tmp_path, monkeypatch):
+    """The output scaling's constants packed after each block's weights (one VLDM on the M4F,
+    _FastEmitter.scale_offset) or read from their own arrays: the same fmaf, the same bits."""
+    net = make_net(arch, "G")
+    data = onnx_export.export(net)
+    xs = np.concatenate([inputs_for(net, 3000, seed=9), 20.0 * inputs_for(net, 1000, seed=10)]).astype(np.float32)
+    packed = onnx_emit.generate(data, f"{arch}_g")
+    assert "then its scale[] and offset[]" in packed[f"{arch}_g".join(("tilt_nn_", ".c"))]
+    monkeypatch.setattr(onnx_emit._FastEmitter, "scale_offset", lambda self, chain, n: None)
+    plain = onnx_emit.generate(data, f"{arch}_g")
+    got = onnx_measure.load_host_net(data, f"{arch}_g", tmp_path / "p", files=packed)(xs)
+    want = onnx_measure.load_host_net(data, f"{arch}_g", tmp_path / "q", files=plain)(xs)
+    assert np.array_equal(got.view(np.uint32), want.view(np.uint32))
+
+
 def test_stateful_reset_restarts_the_sequence(tmp_path):
     b = Built("lstm", "a", True, tmp_path)
     b.host.reset()
