@@ -548,12 +548,18 @@ class _FastEmitter(_Emitter):
         L.append(f"            /* {cell.node} gates i, c, o: W x + b */")
         for gi, z in enumerate(("zi", "zc", "zo")):
             L.append(f"            const float {z} = {_fma_chain(names[gi][0], [(names[gi][k + 1], f'x{k}') for k in range(K)])};")
-        sg, tg = ("tilt_sigmoidf_table16_inline", "tilt_tanhf_table32_inline") if self.prescale else (self.sigmoid, self.tanh)
-        L += [f"            /* {cell.node} cell: c = i*g, h = o*tanh(c)"
-              + (" (zi, zo: 16 x, zc: 32 x, folded into the rows) */" if self.prescale else " */"),
-              f"            const float cj = {sg}(zi) * {tg}(zc);",
+        if self.prescale:   # zi, zo: 16 x, zc: 32 x (in the rows); c comes as 32 c from the x32 tanh rows
+            L += [f"            /* {cell.node} cell: c = i*g, h = o*tanh(c) (zi, zo: 16 x, zc: 32 x, folded into",
+                  "             * the rows; cj32 = 32 c, exactly, from the tanh rows times 32) */",
+                  "            const float cj32 = tilt_sigmoidf_table16_inline(zi) * tilt_tanhf_table32x32_inline(zc);",
+                  *([f"            {cb}[j] = cj32 * 0.03125f;"] if cb else []),
+                  f"            {h}[j] = tilt_sigmoidf_table16_inline(zo) * tilt_tanhf_table32_inline(cj32);",
+                  "        }", "    }"]
+            return L
+        L += [f"            /* {cell.node} cell: c = i*g, h = o*tanh(c) */",
+              f"            const float cj = {self.sigmoid}(zi) * {self.tanh}(zc);",
               *([f"            {cb}[j] = cj;"] if cb else []),
-              f"            {h}[j] = {sg}(zo) * {self.tanh}(cj);",
+              f"            {h}[j] = {self.sigmoid}(zo) * {self.tanh}(cj);",
               "        }", "    }"]
         return L
 

@@ -240,6 +240,7 @@ float tilt_sigmoidf_table(float x);
 #define TILT_TANH_ONE_BITS_ 0x41102CB4u    /* 9.010914 */
 #define TILT_SIGMOID_ONE_BITS_ 0x41851592u /* 16.635532 */
 extern const float tilt_tanh_rows_[2 * TILT_TANH_HALF_ROWS_ + 1][4];
+extern const float tilt_tanh32_rows_[2 * TILT_TANH_HALF_ROWS_ + 1][4];   /* the same times 32, exactly */
 extern const float tilt_sigmoid_rows_[2 * TILT_SIGMOID_HALF_ROWS_ + 1][4];
 
 /* One row's four floats: on the M4F one VLDM into four caller-saved registers (s0..s3 for sigmoid,
@@ -267,6 +268,14 @@ extern const float tilt_sigmoid_rows_[2 * TILT_SIGMOID_HALF_ROWS_ + 1][4];
 static inline float tilt_tanh_cubic_(const int32_t i, const float t)
 {
     const float* const mid = tilt_tanh_rows_[TILT_TANH_HALF_ROWS_];   /* this form: one add per index on the M4F */
+    const float* const p = mid + 4 * i;
+    TILT_ROW_LOAD_(p, c0, c1, c2, c3, "s4", "s5", "s6", "s7", "s4-s7");
+    return __builtin_fmaf(__builtin_fmaf(__builtin_fmaf(c3, t, c2), t, c1), t, c0);
+}
+
+static inline float tilt_tanh32_cubic_(const int32_t i, const float t)   /* 32 times tilt_tanh_cubic_ */
+{
+    const float* const mid = tilt_tanh32_rows_[TILT_TANH_HALF_ROWS_];
     const float* const p = mid + 4 * i;
     TILT_ROW_LOAD_(p, c0, c1, c2, c3, "s4", "s5", "s6", "s7", "s4-s7");
     return __builtin_fmaf(__builtin_fmaf(__builtin_fmaf(c3, t, c2), t, c1), t, c0);
@@ -326,6 +335,22 @@ static inline float tilt_tanhf_table32_inline(const float y)
         const int32_t i = (int32_t)y;             /* truncation, |y| < 256 */
         const float t = y - (float)i;             /* exact */
         return tilt_tanh_cubic_(i, t);
+    }
+}
+
+/* 32 tanh(y / 32): the fast LSTM's c = i*g then comes scaled by 32, the argument
+ * tilt_tanhf_table32_inline takes (the rows times 32: the same roundings scaled, so
+ * tilt_tanhf_table32x32_inline(y) == 32 * tilt_tanhf_table32_inline(y) bit for bit unless a partial
+ * result is subnormal, |y| < 2^-120 or so; tests/compiled/test_tilt_math.py). */
+static inline float tilt_tanhf_table32x32_inline(const float y)
+{
+    if (tilt_float_to_bits(__builtin_fabsf(y)) >= TILT_TANH_LIM32_BITS_) { /* |y| >= 256, inf, NaN */
+        return 32.0f * tilt_tanhf_table_inline(y * (1.0f / TILT_TANH_SCALE_));   /* exact */
+    }
+    {
+        const int32_t i = (int32_t)y;             /* truncation, |y| < 256 */
+        const float t = y - (float)i;             /* exact */
+        return tilt_tanh32_cubic_(i, t);
     }
 }
 

@@ -357,8 +357,8 @@ def test_zero_state_lstm_drops_R_and_the_forget_gate(which):
     # the fast kernel: the same floats (packed in load order), no R, the cell fused per unit
     fast = onnx_emit.generate(data, name, kernel="fast")[f"tilt_nn_lstm_{which.lower()}.c"]
     assert "nn_r" not in fast and f"{4 * H * H + H * I + H} floats left out" in fast
-    assert fast.count("tilt_sigmoidf_table16_inline(") == 2 and fast.count("tilt_tanhf_table32_inline(") == 1
-    assert fast.count("tilt_tanhf_table_inline(") == 1          # tanh(c): c is not a dense layer's output
+    assert fast.count("tilt_sigmoidf_table16_inline(") == 2 and fast.count("tilt_tanhf_table32x32_inline(") == 1
+    assert fast.count("tilt_tanhf_table32_inline(") == 1        # tanh(c) of c scaled by 32
     assert "gf" not in re.findall(r"\b\w+\b", fast)
     assert sum(len(re.findall(r"-?\d[\d.e+-]*f\b", body))
                for body in re.findall(r"static const float \w+(?:\[\w+\])+ = \{(.*?)\};", fast, re.S)) \

@@ -613,6 +613,25 @@ def test_prescaled_table_kernels_equal_the_table_kernels_bitwise(vlib):
         assert np.array_equal(vlib.call1(scaled, y[keep]).view(np.uint32), vlib.call1(name, x[keep]).view(np.uint32)), name
 
 
+def test_tanh32_rows_are_the_rows_times_32_and_give_32_tanh(vlib):
+    """tilt_tanh32_rows_ is tilt_tanh_rows_ times 32 bit for bit, and tilt_tanhf_table32x32_inline(y) ==
+    32 * tilt_tanhf_table32_inline(y) bit for bit wherever no partial result is subnormal (|y| >= 2^-100 here)."""
+    text = SRC.read_text()
+    block = text.split("tilt_tanh32_rows_[2 * TILT_TANH_HALF_ROWS_ + 1][4] = {", 1)[1].split("};", 1)[0]
+    rows32 = np.array([np.float32(v[:-1]) for v in re.findall(r"[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?f", block)],
+                      dtype=np.float32).reshape(-1, 4)
+    rows, _ = math_bench.tables_in_source(text)
+    assert np.array_equal(rows32.view(np.uint32), (np.float32(32.0) * rows).view(np.uint32))
+    rng = np.random.default_rng(16)
+    y = rng.integers(0, 2**32, 2_000_000, dtype=np.uint64).astype(np.uint32).view(np.float32)
+    y = np.concatenate([y, _all_floats_between(2.0 ** -15, 300.0, step=16), np.float32([np.inf, np.nan])])
+    y = np.concatenate([y, -y])
+    y = y[~(np.abs(y) < 2.0 ** -100)]
+    want = (np.float32(32.0) * vlib.call1("tilt_tanhf_table32_inline", y)).astype(np.float32)
+    got = vlib.call1("tilt_tanhf_table32x32_inline", y)
+    assert np.array_equal(got.view(np.uint32), want.view(np.uint32))
+
+
 def test_table_kernel_results_stay_in_range(vlib):
     rng = np.random.default_rng(12)
     x = rng.integers(0, 2**32, 1_000_000, dtype=np.uint64).astype(np.uint32).view(np.float32)

@@ -48,6 +48,7 @@ TILT_VEC1(tilt_tanhf_table)
 TILT_VEC1(tilt_sigmoidf_table)
 TILT_VEC1(tilt_tanhf_table32_inline)
 TILT_VEC1(tilt_sigmoidf_table16_inline)
+TILT_VEC1(tilt_tanhf_table32x32_inline)
 void tilt_sincosf_v(const float* const x, float* const s, float* const c, const size_t n);
 void tilt_sincosf_v(const float* const x, float* const s, float* const c, const size_t n)
 { size_t i; for (i = 0u; i < n; ++i) { tilt_sincosf(x[i], &s[i], &c[i]); } }
@@ -419,6 +420,9 @@ def activation_tables_c(tanh_rows=None, sigmoid_rows=None) -> str:
     sigmoid_rows = sigmoid_table_rows() if sigmoid_rows is None else sigmoid_rows
     out = [f"const float tilt_tanh_rows_[2 * TILT_TANH_HALF_ROWS_ + 1][4] = {{"]
     out += [f"    {{{', '.join(_c_float(v) for v in row)}}}," for row in tanh_rows]
+    # the same rows times 32 (exact: a power of two): 32 tanh(x), the fast LSTM's cell input scaled
+    out += ["};", "", "const float tilt_tanh32_rows_[2 * TILT_TANH_HALF_ROWS_ + 1][4] = {"]
+    out += [f"    {{{', '.join(_c_float(np.float32(32.0) * v) for v in row)}}}," for row in tanh_rows]
     out += ["};", "", "const float tilt_sigmoid_rows_[2 * TILT_SIGMOID_HALF_ROWS_ + 1][4] = {"]
     out += [f"    {{{', '.join(_c_float(v) for v in row)}}}," for row in sigmoid_rows]
     out += ["};"]
