@@ -54,6 +54,7 @@ import numpy as np
 import onnx
 
 from codegen import onnx_export, runtime
+from codegen.onnx_asm import ASM_GUARD, VLDM_FIRST, VLDM_MAX, load, regs, vldm
 from codegen.filters import c_array, c_float, c_ident
 from codegen.onnx_plan import Op, Plan, analyze, figures, model_and_bytes
 
@@ -261,14 +262,8 @@ FAST_BLOCK = 8           # outputs per block of a wide dense layer: 8 sums + 2 x
 FAST_X_STEP = 4          # inputs per iteration of a wide layer's loop: one VLDM of 4, two of 16 weights
 FAST_X_STEP_PLAIN = 8    # the same for a layer whose stores fold no activation: one VLDM of 8, four of 16
 FAST_ROW_MAX_K = 7       # up to this many inputs a dense layer goes output by output, x in registers
-VLDM_FIRST = 16          # VLDM loads into s16..s31 (callee-saved: the kernels' own calls keep them)
-VLDM_MAX = 16
-ASM_GUARD = "#if defined(__GNUC__) && defined(__arm__) && defined(__ARM_FP)"
-# The LSTM's gate rows (weights and bias) times the activation tables' scales (i, o: 16 for sigmoid,
-# c: 32 for tanh; powers of two, so exact), the gates then taken by tilt_*_table{16,32}_inline: the
-# scaling multiply of three of the cell's four activations is done by the weights. The same bits as
-# the unscaled gates (every fmaf of the chain scales exactly unless a partial sum is subnormal, where
-# the sigmoid/tanh result is the same anyway; tests/codegen/test_onnx_c.py compares both).
+# The LSTM's gate rows times the tables' scales (i, o: 16, c: 32; exact), taken by the scaled kernels
+# tilt_*_table{16,32}_inline: the same bits as unscaled gates (tests/codegen/test_onnx_c.py).
 LSTM_GATE_PRESCALE = True
 LSTM_GATE_SCALES = (16.0, 32.0, 16.0)     # gates i, c, o
 
@@ -291,11 +286,10 @@ class _FastEmitter(_Emitter):
     """The fast kernel (``kernel="fast"``): per output or per LSTM unit one bias-first fmaf chain
     (fmaf is exactly rounded, IEEE 754: VFMA.F32 on the M4F, libm's or the FMA instruction on the
     host, the same bits), weights stored in load order and loaded by VLDM blocks on ARM (C loads
-    elsewhere), the elementwise ops that follow a dense layer folded into its stores (a Mul by a
-    constant then an Add of one become one fmaf), the LSTM's gates and cell fused per unit, and
-    tanh/sigmoid by the inline table kernels of tilt_math.h (<= 1.003 / 1.084 ulp). The sums' order
-    and roundings differ from the reference kernel's: another function of the same graph,
-    bit-identical on every target."""
+    elsewhere), the elementwise ops after a dense layer folded into its stores (Mul then Add: one
+    fmaf), the LSTM's gates and cell fused per unit, tanh/sigmoid by tilt_math.h's inline table kernels
+    (activation_tables.TABLE_MAX_ULP). Another function of the graph than the reference kernel's (other
+    sums' order and roundings), bit-identical on every target."""
 
     def __init__(self, plan: Plan, name: str, upper: str):
         super().__init__(plan, name, upper)
@@ -363,8 +357,7 @@ class _FastEmitter(_Emitter):
         return chain, cur, j
 
     def scale_offset(self, chain, n: int):
-        """(scale[n], offset[n]) when ``chain`` is exactly a Mul by a constant array then an Add of
-        one (the nets' output scaling: one fmaf per output), else None."""
+        """(scale[n], offset[n]) when ``chain`` is a Mul then an Add of constant arrays, else None."""
         if len(chain) != 2 or any(c.kind != "bin" for c in chain) or [c.attrs["sym"] for c in chain] != ["*", "+"]:
             return None
         vals = []
@@ -399,32 +392,6 @@ class _FastEmitter(_Emitter):
             n += 1
         return out
 
-    def _vldm(self, ptr: str, first: int, n: int, names: list[str], mem: str | None = None,
-              writeback: bool = True) -> str:
-        """VLDM of n floats at ptr into s<first>..: with writeback (ptr += n in the instruction), or
-        without (the caller advances ptr in C: in a loop whose body needs the pointer's register
-        elsewhere, gcc then adds to the pointer once instead of moving it in and out)."""
-        outs = ", ".join(f'"=t"({r})' for r in names)
-        ins = f'"m"(*(const float (*)[{n}]){mem})' if mem else ""
-        if writeback:
-            return f'__asm__("vldmia %0!, {{s{first}-s{first + n - 1}}}" : "+r"({ptr}), {outs}{" : " + ins if ins else ""});'
-        ins = ", ".join(x for x in (f'"r"({ptr})', ins) if x)
-        return f'__asm__("vldmia %{len(names)}, {{s{first}-s{first + n - 1}}}" : {outs} : {ins});'
-
-    def _regs(self, names: list[str], first: int, ind: str) -> list[str]:
-        return [f'{ind}register float {r} __asm__("s{first + i}");' for i, r in enumerate(names)]
-
-    def _load(self, ptr: str, n: int, dst: list[str], ind: str, asm: bool = True, writeback: bool = True) -> list[str]:
-        """dst[i] = ptr[i], ptr += n: one VLDM on ARM (when n fits s16..s31), C loads elsewhere.
-        The weights are const arrays nothing writes, so the asm needs no memory input for them."""
-        c_path = [f"{ind}const float {d} = {ptr}[{i}];" for i, d in enumerate(dst)] + [f"{ind}{ptr} += {n};"]
-        if not asm or n > VLDM_MAX:
-            return c_path
-        regs = [f"r{i}" for i in range(n)]
-        return ["#if TILT_NN_VLDM", f"{ind}{self._vldm(ptr, VLDM_FIRST, n, regs, writeback=writeback)}",
-                *([] if writeback else [f"{ind}{ptr} += {n};"]),
-                *[f"{ind}const float {d} = r{i};" for i, d in enumerate(dst)], "#else", *c_path, "#endif"]
-
     def dense_fast(self, op: Op, chain, dst: str) -> list[str]:
         a = op.attrs
         K, N = a["k"], a["n"]
@@ -441,9 +408,9 @@ class _FastEmitter(_Emitter):
                  f"x in registers{folded} */",
                  f"        const float* w = {arr};",
                  *[f"        const float x{k} = {x}[{k}];" for k in range(K)],
-                 "#if TILT_NN_VLDM", *self._regs([f"r{i}" for i in range(K + 1)], VLDM_FIRST, "        "), "#endif",
+                 "#if TILT_NN_VLDM", *regs([f"r{i}" for i in range(K + 1)], VLDM_FIRST, "        "), "#endif",
                  f"        for (int32_t j = 0; j < {nn}; ++j) {{",
-                 *self._load("w", K + 1, [f"u{i}" for i in range(K + 1)], "            "),
+                 *load("w", K + 1, [f"u{i}" for i in range(K + 1)], "            "),
                  f"            float v = {_fma_chain('u0', [(f'u{k + 1}', f'x{k}') for k in range(K)])};",
                  *self.epilogue(chain, "v", "j", "            "),
                  f"            {y}[j] = v;", "        }", "    }"]
@@ -455,16 +422,14 @@ class _FastEmitter(_Emitter):
             B = min(FAST_BLOCK, N - j0)
             blocks.append((j0, B))
             data += [b[j0:j0 + B], W[:, j0:j0 + B].reshape(-1)]
-            if scaled is not None:        # the output scaling's constants after the block's weights
-                data += [scaled[0][j0:j0 + B], scaled[1][j0:j0 + B]]
+            data += [scaled[0][j0:j0 + B], scaled[1][j0:j0 + B]] if scaled is not None else []   # its scaling
         arr, _ = self.pack("w", np.concatenate(data), f"{op.node}: per block of {FAST_BLOCK} outputs b[], W[k][]"
                            + (", then its scale[] and offset[]" if scaled is not None else ""))
         kk = self.size_macro(f"{a['w'].upper()[3:]}_K", K, f"{op.node}: inputs")
         L = [f"    {{   /* {op.node}: {y} = W x + b, {K} -> {N}, in blocks of {FAST_BLOCK} outputs, "
              f"bias-first fmaf chains{folded} */",
              f"        const float* w = {arr};"]
-        # inputs per loop iteration (one VLDM of them): 8 when the stores fold no activation (its code
-        # would need the registers the eight x take: measured, spills), else FAST_X_STEP
+        # inputs per iteration (one VLDM): 8 unless the stores fold an activation (measured: spills)
         step = FAST_X_STEP_PLAIN if not any(c.kind == "unary" for c in chain) else FAST_X_STEP
         S = step if K >= step else (FAST_X_STEP if K >= FAST_X_STEP else 2)
         xq = [f"q{q}" for q in range(S)]
@@ -475,15 +440,15 @@ class _FastEmitter(_Emitter):
                   *[f"            float a{i} = w[{i}];" for i in range(B)],
                   f"            w += {B};",
                   "#if TILT_NN_VLDM",
-                  *self._regs([f"r{i}" for i in range(2 * B)], VLDM_FIRST, "            "),
-                  *self._regs(xq, VLDM_FIRST - S, "            "),
+                  *regs([f"r{i}" for i in range(2 * B)], VLDM_FIRST, "            "),
+                  *regs(xq, VLDM_FIRST - S, "            "),
                   "#endif",
                   f"            for (int32_t k = 0; k < ({kk} / {S}); ++k) {{",
                   "#if TILT_NN_VLDM",
                   # xp's floats may have been written by C in this function: the "m" input orders them
-                  f"                {self._vldm('xp', VLDM_FIRST - S, S, xq, mem='xp')}"]
+                  f"                {vldm('xp', VLDM_FIRST - S, S, xq, mem='xp')}"]
             for p0 in range(0, S, 2):
-                L += [f"                {self._vldm('w', VLDM_FIRST, 2 * B, [f'r{i}' for i in range(2 * B)])}",
+                L += [f"                {vldm('w', VLDM_FIRST, 2 * B, [f'r{i}' for i in range(2 * B)])}",
                       *[f"                {acc[i]} = fmaf(r{i}, {xq[p0]}, {acc[i]});" for i in range(B)],
                       *[f"                {acc[i]} = fmaf(r{B + i}, {xq[p0 + 1]}, {acc[i]});" for i in range(B)]]
             L += ["#else", *[f"                const float x{q} = xp[{q}];" for q in range(S)]]
@@ -495,7 +460,7 @@ class _FastEmitter(_Emitter):
                       *[f"                {acc[i]} = fmaf(w[{i}], xl, {acc[i]});" for i in range(B)],
                       f"                w += {B};", "                xp += 1;", "            }"]
             if scaled is not None:            # y = acc * scale + offset, the constants by one VLDM
-                L += ["#if TILT_NN_VLDM", f"            {self._vldm('w', VLDM_FIRST, 2 * B, [f'r{i}' for i in range(2 * B)])}",
+                L += ["#if TILT_NN_VLDM", f"            {vldm('w', VLDM_FIRST, 2 * B, [f'r{i}' for i in range(2 * B)])}",
                       *[f"            {y}[{j0 + i}] = fmaf({acc[i]}, r{i}, r{B + i});   /* {folded[2:]} */" for i in range(B)],
                       "#else",
                       *[f"            {y}[{j0 + i}] = fmaf({acc[i]}, w[{i}], w[{B + i}]);" for i in range(B)],
@@ -537,20 +502,19 @@ class _FastEmitter(_Emitter):
              f"        const float* g = {arr};",
              *[f"        const float x{k} = {x}[{k}];" for k in range(K)]]
         if nreg <= VLDM_MAX:
-            L += ["#if TILT_NN_VLDM", *self._regs([f"r{i}" for i in range(nreg)], VLDM_FIRST, "        "), "#endif"]
+            L += ["#if TILT_NN_VLDM", *regs([f"r{i}" for i in range(nreg)], VLDM_FIRST, "        "), "#endif"]
         L.append(f"        for (int32_t j = 0; j < {hm}; ++j) {{")
         names = [[f"u{gi}_{e}" for e in range(K + 1)] for gi in range(3)]
         if whole:
-            L += self._load("g", G, [n for gate in names for n in gate], "            ", writeback=False)
+            L += load("g", G, [n for gate in names for n in gate], "            ", writeback=False)
         else:
             for gi in range(3):
-                L += self._load("g", K + 1, names[gi], "            ", asm=K + 1 <= VLDM_MAX)
+                L += load("g", K + 1, names[gi], "            ", asm=K + 1 <= VLDM_MAX)
         L.append(f"            /* {cell.node} gates i, c, o: W x + b */")
         for gi, z in enumerate(("zi", "zc", "zo")):
             L.append(f"            const float {z} = {_fma_chain(names[gi][0], [(names[gi][k + 1], f'x{k}') for k in range(K)])};")
         if self.prescale:   # zi, zo: 16 x, zc: 32 x (in the rows); c comes as 32 c from the x32 tanh rows
-            L += [f"            /* {cell.node} cell: c = i*g, h = o*tanh(c) (zi, zo: 16 x, zc: 32 x, folded into",
-                  "             * the rows; cj32 = 32 c, exactly, from the tanh rows times 32) */",
+            L += [f"            /* {cell.node} cell: c = i*g, h = o*tanh(c); zi, zo: 16 x, zc: 32 x, cj32: 32 c */",
                   "            const float cj32 = tilt_sigmoidf_table16_inline(zi) * tilt_tanhf_table32x32_inline(zc);",
                   *([f"            {cb}[j] = cj32 * 0.03125f;"] if cb else []),
                   f"            {h}[j] = tilt_sigmoidf_table16_inline(zo) * tilt_tanhf_table32_inline(cj32);",
