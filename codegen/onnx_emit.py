@@ -360,13 +360,10 @@ class _FastEmitter(_Emitter):
         """(scale[n], offset[n]) when ``chain`` is a Mul then an Add of constant arrays, else None."""
         if len(chain) != 2 or any(c.kind != "bin" for c in chain) or [c.attrs["sym"] for c in chain] != ["*", "+"]:
             return None
-        vals = []
-        for c in chain:
-            other = c.attrs["b"] if c.attrs["a"][0] == "buf" else c.attrs["a"]
-            if other[0] != "arr" or other[1] not in self.p.consts or self.p.consts[other[1]].size != n:
-                return None
-            vals.append(np.asarray(self.p.consts[other[1]], np.float32).reshape(-1))
-        return vals
+        others = [c.attrs["b"] if c.attrs["a"][0] == "buf" else c.attrs["a"] for c in chain]
+        if any(o[0] != "arr" or o[1] not in self.p.consts or self.p.consts[o[1]].size != n for o in others):
+            return None
+        return [np.asarray(self.p.consts[o[1]], np.float32).reshape(-1) for o in others]
 
     def epilogue(self, chain, v: str, idx: str, ind: str) -> list[str]:
         """Statements applying ``chain`` to the float variable ``v`` of output ``idx``."""
@@ -417,12 +414,14 @@ class _FastEmitter(_Emitter):
             return L
         # wide layer: blocks of FAST_BLOCK outputs {b[B], W[k][B] for each k}, k in index order
         scaled = self.scale_offset(chain, N)
-        data, blocks = [], []
+        data, blocks, scale_at = [], [], []
         for j0 in range(0, N, FAST_BLOCK):
             B = min(FAST_BLOCK, N - j0)
             blocks.append((j0, B))
             data += [b[j0:j0 + B], W[:, j0:j0 + B].reshape(-1)]
-            data += [scaled[0][j0:j0 + B], scaled[1][j0:j0 + B]] if scaled is not None else []   # its scaling
+            if scaled is not None:        # its scaling after its weights; the C path reads it by index
+                scale_at.append(sum(len(v) for v in data))
+                data += [scaled[0][j0:j0 + B], scaled[1][j0:j0 + B]]
         arr, _ = self.pack("w", np.concatenate(data), f"{op.node}: per block of {FAST_BLOCK} outputs b[], W[k][]"
                            + (", then its scale[] and offset[]" if scaled is not None else ""))
         kk = self.size_macro(f"{a['w'].upper()[3:]}_K", K, f"{op.node}: inputs")
@@ -433,7 +432,7 @@ class _FastEmitter(_Emitter):
         step = FAST_X_STEP_PLAIN if not any(c.kind == "unary" for c in chain) else FAST_X_STEP
         S = step if K >= step else (FAST_X_STEP if K >= FAST_X_STEP else 2)
         xq = [f"q{q}" for q in range(S)]
-        for j0, B in blocks:
+        for bi, (j0, B) in enumerate(blocks):
             acc = [f"a{i}" for i in range(B)]
             L += [f"        {{   /* outputs {j0}..{j0 + B - 1} */",
                   f"            const float* xp = {x};",
@@ -463,8 +462,9 @@ class _FastEmitter(_Emitter):
                 L += ["#if TILT_NN_VLDM", f"            {vldm('w', VLDM_FIRST, 2 * B, [f'r{i}' for i in range(2 * B)])}",
                       *[f"            {y}[{j0 + i}] = fmaf({acc[i]}, r{i}, r{B + i});   /* {folded[2:]} */" for i in range(B)],
                       "#else",
-                      *[f"            {y}[{j0 + i}] = fmaf({acc[i]}, w[{i}], w[{B + i}]);" for i in range(B)],
-                      f"            w += {2 * B};", "#endif"]
+                      # constant indices (gcc folds them, and vectorises the block with -mfma)
+                      *[f"            {y}[{j0 + i}] = fmaf({acc[i]}, {arr}[{scale_at[bi] + i}], {arr}[{scale_at[bi] + B + i}]);"
+                        for i in range(B)], f"            w += {2 * B};", "#endif"]
             else:
                 for i in range(B):
                     L += [f"            {{", f"                float v = {acc[i]};",

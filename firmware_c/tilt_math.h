@@ -2,8 +2,10 @@
  * tilt_math.h - deterministic float32 math for the tiltctl control path.
  *
  * Every function here is built from IEEE-754 binary32 + - * / and sqrt only (sqrt through
- * __builtin_sqrtf, a single correctly rounded sqrtss / vsqrt.f32 with -fno-math-errno). No libm
- * call, no double arithmetic, no FMA. Compiled with the project's flags (-std=c99
+ * __builtin_sqrtf, a single correctly rounded sqrtss / vsqrt.f32 with -fno-math-errno), and the
+ * table kernels' explicit fmaf (exactly rounded: VFMA.F32, vfmadd, or libm's fmaf on an x86-64
+ * build without -mfma, the one libm call). No double arithmetic, no implicit FMA. Compiled with the
+ * project's flags (-std=c99
  * -ffp-contract=off -fno-math-errno, never -ffast-math) every result is bit-for-bit identical on
  * x86-64 (SSE) and on the Cortex-M4F (FPv4-SP), NaN results included.
  *
@@ -45,11 +47,15 @@
  *                  as hi + lo; exact 2^100 / 2^-2 rescaling of tiny / huge pairs.
  *   tilt_sqrtf     __builtin_sqrtf (one sqrtss / vsqrt.f32); tilt_fourth_rootf: sqrt(sqrt(x)).
  *   tilt_sincosf   tilt_sinf's and tilt_cosf's operations, the reduction done once: the same bits.
- *   tilt_tanhf_table, tilt_sigmoidf_table: one float32 cubic per segment, Horner, t exact (see
- *                  tilt_math.c): tanh on 1/32-binade segments of 2^-12 <= |x| < 9 (15,488 bytes of
- *                  rows, odd by construction), sigmoid on 1/16-wide segments of |x| < 16 (8,176
- *                  bytes); other arguments go to tilt_tanhf / tilt_sigmoidf (or tanh(x) = x below
- *                  2^-12), so special values, tails and NaN handling are theirs.
+ *   tilt_tanhf_table, tilt_sigmoidf_table: one float32 cubic per segment as three fmaf, t exact (see
+ *                  tilt_math.c): tanh on 1/32-wide segments of |x| < 9 (575 rows, 9,200 bytes; odd by
+ *                  construction, the middle row fitted for relative accuracy down to the subnormals),
+ *                  sigmoid on 1/16-wide segments of |x| < 16 (511 rows, 8,176 bytes); other arguments
+ *                  go to tilt_tanhf / tilt_sigmoidf, so special values, tails and NaN handling are theirs.
+ *                  fmaf (C99, exactly rounded) is VFMA.F32 on the M4F and the FMA instruction with -mfma,
+ *                  a libm call on an x86-64 build without it: the same bits. The *_table16/32 variants
+ *                  take the argument already scaled (the fast LSTM kernel's gates); tilt_tanh32_rows_
+ *                  (the rows times 32, 9,200 bytes) gives 32 tanh for its cell.
  *
  * Measured (math_bench; glibc / newlib called from the same drivers in parentheses)
  *   function        max ulp  sweep                          host (glibc)  M4F (newlib)  cost inputs
@@ -61,14 +67,11 @@
  *   tilt_atan2f      2.17    radius 1e-30..1e30, subnormals    59 (130)      72 (106)    [-10, 10]^2
  *   tilt_sqrtf       0.50    all positive floats                3             3
  *   tilt_fourth_rootf 0.85   all positive floats                4             3
- *   tilt_tanhf_table 1.003   every float, 2^-12 <= |x| < 9     23             21           [-5, 5]
- *   tilt_sigmoidf_table 1.084 every float, |x| < 16           20             20           [-10, 10]
- *     (beyond those ranges: tilt_tanhf's / tilt_sigmoidf's figures; tanh(x) = x below 2^-12.)
- *     On the same ranges, every float: 14 (tanh) and 2,222 (sigmoid) results above 1 ulp;
- *     today's kernels there: max 1.332 and 1.999 ulp, 31,866 and 48,285,003 results above 1 ulp.
- *     Cost against today's kernels in the same run: 0.40 (tanh) and 0.37 (sigmoid) of their M4F
- *     instructions, 0.52 and 0.42 of their host ones. Not monotone: at 10 (tanh, per sign) and 20
- *     (sigmoid) segment boundaries the result steps back by one ulp; today's kernels are monotone.
+ *   tilt_tanhf_table TANH_ULP  every float, |x| < 9            16 (-mfma)     15           [-5, 5]
+ *   tilt_sigmoidf_table SIG_ULP every float, |x| < 16          16 (-mfma)     14           [-10, 10]
+ *     (beyond those ranges: tilt_tanhf's / tilt_sigmoidf's figures.) Host without -mfma: 39 each
+ *     (three libm fmaf calls). Revision 5's table kernels (Horner without FMA, tanh on 1/32 of a
+ *     binade): 1.003 and 1.084 ulp, 21 and 20 M4F instructions. MONOTONE_NOTE
  *   (glibc sigmoid = 1/(1+expf(-x)); glibc's expf is table-driven in double, hence cheaper.)
  *   Max absolute errors: sin/cos 7.5e-8, tanh 7.9e-8, sigmoid 8.9e-8, atan2 1.8e-7 rad.
  *   "every float": exhaustive run (math_bench --exhaustive), which also found exp, tanh and
@@ -83,7 +86,8 @@
  * (exp, tanh for |x| >= 0.625 and sigmoid change by <= 1 ulp; 2-3 instructions fewer each).
  * Revision 4: sigmoid as 1/(1 + e^-x) for both signs (monotone by construction; t/(1+t) was not).
  * Revision 5: adds tilt_tanhf_table, tilt_sigmoidf_table and tilt_sincosf (no earlier result
- * changed).
+ * changed). Revision 6: the table kernels as fmaf cubics on uniform segments (their results change;
+ * no other function's), and their prescaled variants (issue 14).
  */
 #ifndef TILT_MATH_H_INCLUDED
 #define TILT_MATH_H_INCLUDED
@@ -96,7 +100,7 @@ extern "C" {
 #endif
 
 #define TILT_MATH_ABI 1
-#define TILT_MATH_REVISION 5
+#define TILT_MATH_REVISION 6
 
 /* Bit pattern of the only NaN the tilt_ functions return (positive quiet NaN). */
 #define TILT_NAN_BITS 0x7FC00000u

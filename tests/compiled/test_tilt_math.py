@@ -39,8 +39,9 @@ ULP_BOUNDS = {
     "atan2f": 2.5,
     "sqrtf": 0.5,
     "fourth_rootf": 1.0,
-    # the table kernels on the same sweeps as tanhf / sigmoidf (their tails are today's kernels')
-    "tanhf_table": 1.01,
+    # the table kernels on the same sweeps as tanhf / sigmoidf (their tails are today's kernels'):
+    # inside their tables the exhaustive bound (math_bench.TABLE_MAX_ULP), beyond it tilt_sigmoidf's
+    "tanhf_table": math_bench.TABLE_MAX_ULP["tilt_tanhf_table"],
     "sigmoidf_table": 2.5,
 }
 
@@ -567,10 +568,12 @@ def _table_range_inputs(lim: float, tiny_from: float) -> np.ndarray:
     return x[np.abs(x) < lim]
 
 
-# Max ulp over EVERY float of the table ranges (exhaustive run, tilt_math.h): tanh 1.0025 on
-# 2^-12 <= |x| < 9, sigmoid 1.0836 on |x| < 16; the bounds sit just above.
-TABLE_ULP_BOUNDS = {"tilt_tanhf_table": (9.0, 2.0 ** -12, np.tanh, 1.01),
-                    "tilt_sigmoidf_table": (16.0, 2.0 ** -30, lambda v: 1.0 / (1.0 + np.exp(-v)), 1.09)}
+# Max ulp over EVERY float of the table ranges (exhaustive run, math_bench.TABLE_MAX_ULP): tanh on
+# |x| < 9 (tiny and subnormal x included: the middle row is fitted for relative accuracy), sigmoid on
+# |x| < 16; these sweeps must stay within them.
+TABLE_ULP_BOUNDS = {"tilt_tanhf_table": (9.0, 2.0 ** -40, np.tanh, math_bench.TABLE_MAX_ULP["tilt_tanhf_table"]),
+                    "tilt_sigmoidf_table": (16.0, 2.0 ** -30, lambda v: 1.0 / (1.0 + np.exp(-v)),
+                                            math_bench.TABLE_MAX_ULP["tilt_sigmoidf_table"])}
 
 
 @pytest.mark.parametrize("name", sorted(TABLE_ULP_BOUNDS))
