@@ -67,11 +67,13 @@
  *   tilt_atan2f      2.17    radius 1e-30..1e30, subnormals    59 (130)      72 (106)    [-10, 10]^2
  *   tilt_sqrtf       0.50    all positive floats                3             3
  *   tilt_fourth_rootf 0.85   all positive floats                4             3
- *   tilt_tanhf_table TANH_ULP  every float, |x| < 9            16 (-mfma)     15           [-5, 5]
- *   tilt_sigmoidf_table SIG_ULP every float, |x| < 16          16 (-mfma)     14           [-10, 10]
+ *   tilt_tanhf_table 1.380   every float, |x| < 9.2          16 (-mfma)     15           [-5, 5]
+ *   tilt_sigmoidf_table 1.069 sweeps, |x| < 16 (2.48 with   16 (-mfma)     14           [-10, 10]
+ *                            tilt_sigmoidf's tails, every float in [-110, 20])
  *     (beyond those ranges: tilt_tanhf's / tilt_sigmoidf's figures.) Host without -mfma: 39 each
  *     (three libm fmaf calls). Revision 5's table kernels (Horner without FMA, tanh on 1/32 of a
- *     binade): 1.003 and 1.084 ulp, 21 and 20 M4F instructions. MONOTONE_NOTE
+ *     binade): 1.003 and 1.084 ulp, 21 and 20 M4F instructions. Odd (tanh) on every float; not
+ *     monotone (steps back by an ulp at some segment boundaries, as revision 5's).
  *   (glibc sigmoid = 1/(1+expf(-x)); glibc's expf is table-driven in double, hence cheaper.)
  *   Max absolute errors: sin/cos 7.5e-8, tanh 7.9e-8, sigmoid 8.9e-8, atan2 1.8e-7 rad.
  *   "every float": exhaustive run (math_bench --exhaustive), which also found exp, tanh and

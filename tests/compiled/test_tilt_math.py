@@ -40,9 +40,9 @@ ULP_BOUNDS = {
     "sqrtf": 0.5,
     "fourth_rootf": 1.0,
     # the table kernels on the same sweeps as tanhf / sigmoidf (their tails are today's kernels'):
-    # inside their tables the exhaustive bound (math_bench.TABLE_MAX_ULP), beyond it tilt_sigmoidf's
+    # every float's bound (math_bench.TABLE_MAX_ULP: the table or, beyond it, tilt_tanhf/tilt_sigmoidf)
     "tanhf_table": math_bench.TABLE_MAX_ULP["tilt_tanhf_table"],
-    "sigmoidf_table": 2.5,
+    "sigmoidf_table": math_bench.TABLE_MAX_ULP["tilt_sigmoidf_table"],
 }
 
 
@@ -568,12 +568,11 @@ def _table_range_inputs(lim: float, tiny_from: float) -> np.ndarray:
     return x[np.abs(x) < lim]
 
 
-# Max ulp over EVERY float of the table ranges (exhaustive run, math_bench.TABLE_MAX_ULP): tanh on
-# |x| < 9 (tiny and subnormal x included: the middle row is fitted for relative accuracy), sigmoid on
-# |x| < 16; these sweeps must stay within them.
-TABLE_ULP_BOUNDS = {"tilt_tanhf_table": (9.0, 2.0 ** -40, np.tanh, math_bench.TABLE_MAX_ULP["tilt_tanhf_table"]),
+# Max ulp inside the tables (math_bench.TABLE_RANGE_ULP): tanh on |x| < 9 (tiny and subnormal x
+# included: the middle row is fitted for relative accuracy), sigmoid on |x| < 16.
+TABLE_ULP_BOUNDS = {"tilt_tanhf_table": (9.0, 2.0 ** -40, np.tanh, math_bench.TABLE_RANGE_ULP["tilt_tanhf_table"]),
                     "tilt_sigmoidf_table": (16.0, 2.0 ** -30, lambda v: 1.0 / (1.0 + np.exp(-v)),
-                                            math_bench.TABLE_MAX_ULP["tilt_sigmoidf_table"])}
+                                            math_bench.TABLE_RANGE_ULP["tilt_sigmoidf_table"])}
 
 
 @pytest.mark.parametrize("name", sorted(TABLE_ULP_BOUNDS))

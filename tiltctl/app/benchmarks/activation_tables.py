@@ -34,11 +34,15 @@ TANH_ROWS = 2 * TANH_HALF_ROWS + 1
 SIGMOID_SCALE = 16.0           # segments of 1/16
 SIGMOID_HALF_ROWS = 255        # i = trunc(16 x) in [-255, 255], |x| < 16
 _FIT_POINTS = 20_001
-# Max error in ulp of the table kernels over EVERY float32 of their tables' ranges (exhaustive_table,
-# `python -m tiltctl.app.benchmarks.math_bench --exhaustive`, revision 6): tanh on |x| < 9, sigmoid on
-# |x| < 16 (beyond: tilt_tanhf's / tilt_sigmoidf's). tests/compiled/test_tilt_math.py asserts them on
-# its sweeps; tests/codegen/test_onnx_c.py derives the nets' C-vs-onnxruntime tolerance from them.
-TABLE_MAX_ULP = {"tilt_tanhf_table": 1.3702, "tilt_sigmoidf_table": 1.0694}
+# Max error in ulp of the table kernels over EVERY float32 where they are not trivially saturated
+# (math_bench.EXHAUSTIVE_RANGES: tanh |x| < 9.2, sigmoid -110 < x < 20, their tails included; an
+# exhaustive_table run of revision 6): what a net's activation can be off by, the bound
+# tests/codegen/test_onnx_c.py derives the nets' C-vs-onnxruntime tolerance from. tanh's worst case
+# is in its table (x = 0.0154910), sigmoid's in tilt_sigmoidf's tail (x = -16.6357).
+TABLE_MAX_ULP = {"tilt_tanhf_table": 1.3798, "tilt_sigmoidf_table": 2.4808}
+# Inside the tables (|x| < 9, |x| < 16): tanh the same (exhaustive); sigmoid 1.0694 on the dense and
+# random sweeps of tests/compiled/test_tilt_math.py (20,001 floats a segment in the fit).
+TABLE_RANGE_ULP = {"tilt_tanhf_table": 1.3798, "tilt_sigmoidf_table": 1.0694}
 
 
 def _lawson_cubic(g, lo: float, hi: float, n: int = 200) -> np.ndarray:

@@ -231,7 +231,7 @@ def arm_cost_table(work_dir: Path) -> dict:
 
 # The table kernels' coefficients, their fit and their recorded bounds: activation_tables (re-exported).
 from tiltctl.app.benchmarks.activation_tables import (  # noqa: E402,F401
-    SIGMOID_HALF_ROWS, SIGMOID_SCALE, TABLE_MAX_ULP, TANH_HALF_ROWS, TANH_ROWS, TANH_SCALE,
+    SIGMOID_HALF_ROWS, SIGMOID_SCALE, TABLE_MAX_ULP, TABLE_RANGE_ULP, TANH_HALF_ROWS, TANH_ROWS, TANH_SCALE,
     activation_tables_c, fma_f32, horner_f32, sigmoid_table_rows, tables_in_source,
     tanh_table_rows, ulp_error)
 
