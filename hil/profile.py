@@ -24,7 +24,7 @@ of the very image that was measured. Parts inside the measured step (they add up
     op's ``/* node ... */`` comment ("W x" ops are dense; LSTM cells, Tanh, Sigmoid, Relu are
     activations; scaling and copies are other); tilt_tanhf/tilt_sigmoidf (and their _table
     variants) called from a net are its activations wherever the call sits, and so are their inline
-    forms (tilt_*_table_inline, the fast kernel's) by the inline chain; the fast kernel's folded
+    forms (tilt_*_table*_inline, the fast kernel's) by the inline chain; the fast kernel's folded
     output scaling counts for its dense layer;
   * ``cholesky solve`` / ``smc law``: the statements of tilt_smc_law.c's CasADi kernel, split by data
     flow (law_statement_parts: G G^T, the factorisation and both triangular solves are the solve;
@@ -321,7 +321,10 @@ def _link_part(chain) -> str:
     return "firmware loop"
 
 
-_INLINE_ACTIVATIONS = ("tilt_tanhf_table_inline", "tilt_sigmoidf_table_inline")
+# tilt_math.h's inline kernels (and their row evaluators): activations wherever a net inlines them
+_INLINE_ACTIVATIONS = ("tilt_tanhf_table_inline", "tilt_sigmoidf_table_inline", "tilt_tanhf_table32_inline",
+                       "tilt_tanhf_table32x32_inline", "tilt_sigmoidf_table16_inline", "tilt_tanh_cubic_",
+                       "tilt_tanh32_cubic_", "tilt_sigmoid_cubic_")
 
 
 class CodeMap:
