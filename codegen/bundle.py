@@ -77,11 +77,24 @@ def net_features(net: NetSpec, rows) -> np.ndarray:
                     axis=1)
 
 
-def _c_input(net: NetSpec, k: int) -> str:
-    """The C expression of the net's k-th input from x12 (tilt_math's float32 sin/cos for wrapped angles)."""
+def _c_input(net: NetSpec, k: int, paired=frozenset()) -> str:
+    """The C expression of the net's k-th input from x12 (tilt_math's float32 sin/cos for wrapped angles;
+    sin<i>, cos<i> for the states in ``paired``, computed once by tilt_sincosf: _sincos_lines)."""
     i = net.inputs[k]
     t = net.transforms[k] if net.transforms else "id"
+    if t in ("sin", "cos") and i in paired:
+        return f"{t}{i}"
     return f"x12[{i}]" if t == "id" else f"tilt_{t}f(x12[{i}])"
+
+
+def _sincos_lines(nets) -> tuple[frozenset, list[str]]:
+    """(states whose sin and cos both feed the nets, the C lines computing them with one tilt_sincosf:
+    tilt_sinf's and tilt_cosf's bits, one argument reduction; issue 14)."""
+    used = {(t, i) for n in nets for i, t in zip(n.inputs, n.transforms or ()) if t in ("sin", "cos")}
+    paired = frozenset(i for t, i in used if t == "sin" and ("cos", i) in used)
+    lines = [ln for i in sorted(paired) for ln in (f"    float sin{i};", f"    float cos{i};",
+                                                    f"    tilt_sincosf(x12[{i}], &sin{i}, &cos{i});")]
+    return paired, lines
 
 
 def _f32_floor(v: float) -> float:
@@ -149,6 +162,7 @@ def _model_unit(spec: ControllerSpec, spec_hash: str) -> dict[str, str]:
               "    tilt_model_affine(x12, a, g_colmajor);", "    return true;", "}", ""]
     else:
         na, ng = spec.net("a"), spec.net("G")
+        paired, sincos = _sincos_lines((na, ng))
         ua, ug = f"TILT_NN_{na.c_name.upper()}", f"TILT_NN_{ng.c_name.upper()}"
 
         def call(n, inp, out):
@@ -174,16 +188,19 @@ def _model_unit(spec: ControllerSpec, spec_hash: str) -> dict[str, str]:
               "                           float a[6], float g_colmajor[48])", "{",
               "    float x12[12];", "    float g_rowmajor[48];", *([] if stateful else ["    (void)st;"]),
               "    for (int32_t i = 0; i < 6; ++i) {", "        x12[i] = x[i];", "        x12[6 + i] = x_dot[i];", "    }",
-              "    {",
-              f"        const float a_in[{ua}_IN] = {{{', '.join(_c_input(na, k) for k in range(len(na.inputs)))}}};",
-              f"        const float g_in[{ug}_IN] = {{{', '.join(_c_input(ng, k) for k in range(len(ng.inputs)))}}};",
+              *sincos, "    {",
+              f"        const float a_in[{ua}_IN] = {{{', '.join(_c_input(na, k, paired) for k in range(len(na.inputs)))}}};",
+              f"        const float g_in[{ug}_IN] = {{{', '.join(_c_input(ng, k, paired) for k in range(len(ng.inputs)))}}};",
               call(na, "a_in", "a"), call(ng, "g_in", "g_rowmajor"), "    }",
-              "    for (int32_t r = 0; r < 6; ++r) {", "        for (int32_t c = 0; c < 8; ++c) {",
-              "            g_colmajor[r + 6 * c] = g_rowmajor[8 * r + c];", "        }", "    }",
-              "    return tilt_ctl_model_finite_(a, 6) && tilt_ctl_model_finite_(g_colmajor, 48);", "}", ""]
+              "    {   /* the transposition, G's finiteness checked on the way (as tilt_ctl_model_finite_) */",
+              "        uint32_t carry = 0u;",
+              "        for (int32_t r = 0; r < 6; ++r) {", "            for (int32_t c = 0; c < 8; ++c) {",
+              "                const float v = g_rowmajor[8 * r + c];", "                g_colmajor[r + 6 * c] = v;",
+              "                carry |= (tilt_float_to_bits(v) & 0x7F800000u) + 0x00800000u;", "            }", "        }",
+              "        return tilt_ctl_model_finite_(a, 6) && ((carry & 0x80000000u) == 0u);", "    }", "}", ""]
     h, c = "\n".join(H), "\n".join(C)
     own = {"tilt_ctl_model_reset", "tilt_ctl_model_affine", "tilt_ctl_model_finite_", "tilt_model_affine",
-           "tilt_sinf", "tilt_cosf",
+           "tilt_sinf", "tilt_cosf", "tilt_sincosf",
            "tilt_isfinitef", "tilt_float_to_bits", "sizeof", *(f"tilt_nn_{n}_{s}" for n in NET_NAMES.values() for s in ("run", "step", "reset"))}
     smc_to_c.check_float32_clean(c, allowed_calls=smc_to_c.ALLOWED_CALLS | own)
     return {"tilt_ctl_model.h": h, "tilt_ctl_model.c": c}
