@@ -263,7 +263,15 @@ def test_results_stay_in_range(vlib):
     assert np.all(vlib.call1("tilt_expf", x) >= 0.0)
 
 
-# ---- the object code: no libm, no double, no FMA ---------------------------------------------------
+# ---- the object code: no libm but the table kernels' fmaf, no double, no implicit FMA ----------------
+# The table kernels (revision 6) use fmaf explicitly (exactly rounded): VFMA.F32 on the M4F, vfmadd
+# with -mfma, a call to libm's fmaf on an x86-64 build without it. Nothing else fuses or calls out.
+TABLE_KERNELS = ("tilt_tanhf_table", "tilt_sigmoidf_table")
+
+
+def _bodies(dis: str) -> dict:
+    """objdump -d text -> {function: its disassembly}."""
+    return {m.group(1): m.group(2) for m in re.finditer(r"<(\w+)>:\n(.*?)(?=\n\n|\Z)", dis, re.S)}
 
 def _host_object(out: Path, opt: str, cc: str = toolchain.HOST_CC) -> Path:
     toolchain.run_compiler([cc, opt, *toolchain.STRICT_WARNINGS, *toolchain.DETERMINISM,
@@ -280,14 +288,20 @@ def _undefined_symbols(nm: str, obj: Path) -> list[str]:
 @pytest.mark.parametrize("opt", ["-O0", "-O2", "-Os", "-O3"])
 def test_host_object_has_no_undefined_symbols(tmp_path, opt):
     obj = _host_object(tmp_path / "tilt_math.o", opt)
-    assert _undefined_symbols("nm", obj) == []
+    assert _undefined_symbols("nm", obj) == ["fmaf"]            # the table kernels' (no -mfma)
+    if _host_has_fma():
+        toolchain.run_compiler([toolchain.HOST_CC, opt, "-mfma", *toolchain.STRICT_WARNINGS, *toolchain.DETERMINISM,
+                                f"-I{toolchain.FIRMWARE}", "-c", str(SRC), "-o", str(tmp_path / "fma.o")])
+        assert _undefined_symbols("nm", tmp_path / "fma.o") == []
 
 
 def test_host_sqrt_is_one_instruction(tmp_path):
     obj = _host_object(tmp_path / "tilt_math.o", "-O2")
     toolchain.require("objdump")
     dis = subprocess.run(["objdump", "-d", str(obj)], capture_output=True, text=True, check=True).stdout
-    assert "call" not in dis  # nothing is called from any tilt_ function
+    relocated = subprocess.run(["objdump", "-dr", str(obj)], capture_output=True, text=True, check=True).stdout
+    calls = {fn: set(re.findall(r"R_X86_64_PLT32\s+(\w+)", body)) for fn, body in _bodies(relocated).items()}
+    assert {fn: c for fn, c in calls.items() if c} == {k: {"fmaf"} for k in TABLE_KERNELS}   # nothing else calls
     for fn, n_sqrt in (("tilt_sqrtf", 1), ("tilt_fourth_rootf", 2)):
         body = dis.split(f"<{fn}>:")[1].split("\n\n")[0]
         assert body.count("sqrtss") == n_sqrt, body
@@ -296,7 +310,7 @@ def test_host_sqrt_is_one_instruction(tmp_path):
 
 def test_clang_builds_it_too(tmp_path):
     obj = _host_object(tmp_path / "tilt_math_clang.o", "-O2", cc="clang")
-    assert _undefined_symbols("nm", obj) == []
+    assert _undefined_symbols("nm", obj) == ["fmaf"]
 
 
 @pytest.fixture(scope="module")
@@ -317,7 +331,9 @@ def test_arm_disassembly_is_single_precision_without_fma(arm_object):
                          text=True, check=True).stdout
     assert ".f64" not in dis
     cond = r"(?:eq|ne|cs|cc|mi|pl|vs|vc|hi|ls|ge|lt|gt|le)?"
-    assert not re.search(rf"\bv(?:fma|fms|fnma|fnms|mla|mls|nmla|nmls){cond}\.", dis)
+    fused = {fn: len(re.findall(rf"\bv(?:fma|fms|fnma|fnms|mla|mls|nmla|nmls){cond}\.", body))
+             for fn, body in _bodies(dis).items()}
+    assert {fn: n for fn, n in fused.items() if n} == {k: 3 for k in TABLE_KERNELS}   # their fmaf, nothing else
     assert re.search(rf"\bvsqrt{cond}\.f32\b", dis)
     assert not re.search(r"\bbl\b", dis)  # no calls at all: everything is inline or in-file
     assert "__aeabi" not in dis
