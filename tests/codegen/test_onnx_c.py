@@ -84,7 +84,7 @@ def test_arm_build_has_no_double_instructions(built, tmp_path):
                                        include_dirs=[built.dir, toolchain.FIRMWARE])
     dis = subprocess.run(["arm-none-eabi-objdump", "-d", str(obj)], capture_output=True, text=True,
                          check=True).stdout
-    assert "vmul.f32" in dis and "vadd.f32" in dis
+    assert ("vmul.f32" in dis and "vadd.f32" in dis) if built.kernel == "reference" else "vfma.f32" in dis
     assert ".f64" not in dis
     assert "__aeabi_d" not in dis           # no soft-double helpers either
     assert "vfms" not in dis and "bl\tfmaf" not in dis and "<fmaf>" not in dis

@@ -82,20 +82,23 @@ def test_parts_add_up_to_the_measured_step(exact_profile):
 
 
 def test_call_counts_follow_the_law_and_the_nets(exact_profile, lstm_profile, exact_gen):
-    """The shadow call stack counts every call of the step: 6 sin + 6 cos (trajectory), 6 tanh and
-    4 atan2 (law), 6 + 6 + 4 x 2 square roots (row norms, Cholesky pivots, |v_pair| and w), 4 cos
-    (the slew-aware allocation's projection on the reachable tilt), and the
-    exact model's straight-line CasADi code calls sin and cos once per call in its source; the LSTM
-    nets (hidden 16 and 64, sequence length 1) add 2 sigmoids and 2 tanh per hidden unit."""
+    """The shadow call stack counts every call of the step: 6 sincos (trajectory), 4 atan2 (law; its
+    6 tanh are the inline table kernel, which calls tilt_tanhf only for |x| >= 9, never on this
+    flight), 6 + 6 + 4 x 2 square roots (row norms, Cholesky pivots, |v_pair| and w), 4 cos (the
+    slew-aware allocation's projection on the reachable tilt), and the exact model's straight-line
+    CasADi code calls sincos once per call in its source (an angle's sin and cos paired); the LSTM
+    nets (hidden 16 and 64, sequence length 1, the reference kernel) add 2 sigmoids and 2 tanh per
+    hidden unit, and their glue one sincos (psi)."""
     exact, _ = exact_profile
     model_src = (exact_gen / "tilt_model_affine.c").read_text()
-    expected = {"tilt_sinf": 6 + model_src.count("tilt_sinf("), "tilt_cosf": 6 + 4 + model_src.count("tilt_cosf("),
-                "tilt_tanhf": 6, "tilt_atan2f": 4, "tilt_sqrtf": 20}
+    expected = {"tilt_sincosf": 6 + model_src.count("tilt_sincosf("), "tilt_sinf": None,
+                "tilt_cosf": 4 + model_src.count("tilt_cosf("), "tilt_tanhf": None, "tilt_atan2f": 4, "tilt_sqrtf": 20}
     assert {k: exact["calls"].get(k) for k in expected} == expected
     lstm, _ = lstm_profile
     assert lstm["calls"]["tilt_sigmoidf"] == 2 * (16 + 64)
-    assert lstm["calls"]["tilt_tanhf"] == 2 * (16 + 64) + 6
-    assert lstm["calls"]["tilt_sinf"] == 6 and lstm["calls"]["tilt_cosf"] == 6 + 4
+    assert lstm["calls"]["tilt_tanhf"] == 2 * (16 + 64)
+    assert lstm["calls"]["tilt_sincosf"] == 6 + 1 and lstm["calls"].get("tilt_sinf") is None
+    assert lstm["calls"]["tilt_cosf"] == 4
 
 
 def test_net_parts_and_activations_apart(lstm_profile, exact_profile):
@@ -189,7 +192,7 @@ def test_a_twin_with_other_code_is_refused(exact_profile, lstm_profile):
 
 def test_law_statements_split_by_data_flow(exact_gen):
     """The solve holds the 6 pivots' square roots and no atan2 or tanh; the law keeps the 6 row-norm
-    roots, the 8 roots of the 4 fourth roots, the 6 tanh and the 4 atan2."""
+    roots, the 8 roots of the 4 fourth roots, the 6 tanh (the inline table kernel) and the 4 atan2."""
     src = exact_gen / "tilt_smc_law.c"
     parts = prof_mod.law_statement_parts(src)
     lines = src.read_text().splitlines()
@@ -199,8 +202,8 @@ def test_law_statements_split_by_data_flow(exact_gen):
 
     assert count("tilt_sqrtf", "cholesky solve") == 6
     assert count("tilt_sqrtf", "smc law") == 6 + 8
-    assert count("tilt_atan2f", "smc law") == 4 and count("tilt_tanhf", "smc law") == 6
-    assert count("tilt_atan2f", "cholesky solve") == 0 and count("tilt_tanhf", "cholesky solve") == 0
+    assert count("tilt_atan2f", "smc law") == 4 and count("tilt_tanhf_table_inline", "smc law") == 6
+    assert count("tilt_atan2f", "cholesky solve") == 0 and count("tilt_tanhf_table_inline", "cholesky solve") == 0
 
 
 def test_net_lines_split_by_op(lstm_gen):
