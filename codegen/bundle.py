@@ -171,7 +171,7 @@ def _model_unit(spec: ControllerSpec, spec_hash: str) -> dict[str, str]:
         C += [f"typedef char tilt_ctl_model_net_a_[({ua}_IN == {len(na.inputs)} && {ua}_OUT == {na.n_out}) ? 1 : -1];",
               f"typedef char tilt_ctl_model_net_g_[({ug}_IN == {len(ng.inputs)} && {ug}_OUT == {ng.n_out}) ? 1 : -1];", "",
               "static bool tilt_ctl_model_finite_(const float* const v, const int32_t n);", "",
-              "/* Branch-free (issue 14: half the cost of a short-circuit loop): the exponent field plus one",
+              "/* Without branches (half the cost of a short-circuit loop): the exponent field plus one",
               " * carries into bit 31 exactly when it is all ones (inf, NaN). */",
               "static bool tilt_ctl_model_finite_(const float* const v, const int32_t n)", "{",
               "    uint32_t carry = 0u;", "    for (int32_t i = 0; i < n; ++i) {",

@@ -46,7 +46,7 @@ static bool tilt_ctl_all_finite_(const float* const v, const int32_t n);
 static tilt_ctl_model_state_t* tilt_ctl_model_state_(tilt_ctl_t* const ctl);
 static void tilt_ctl_servo_to_safe_(tilt_ctl_t* const ctl);
 
-/* Branch-free (issue 14: half the cost of a short-circuit loop): the exponent field plus one carries
+/* Without branches (half the cost of a short-circuit loop): the exponent field plus one carries
  * into bit 31 exactly when it is all ones (inf, NaN). */
 static bool tilt_ctl_all_finite_(const float* const v, const int32_t n)
 {

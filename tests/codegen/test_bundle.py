@@ -105,12 +105,12 @@ def _traj(tr):
                               "lstm-wrap-reference"])
 def test_net_controller_matches_python(tmp_path, arch, stateful, mode, kernel):
     """The C controller against the Python SMC with the float64 PDPSource, step by step; "wrap": the
-    G-net takes psi as (sin, cos), in the C glue (tilt_sinf, tilt_cosf) and in Python (nets.input_map);
+    G-net takes psi as (sin, cos), in the C glue (one tilt_sincosf) and in Python (nets.input_map);
     both net kernels (fast: fmaf chains and table activations; reference)."""
     mdir, out, man, SilController = _build(tmp_path, arch, stateful=stateful, mode=mode, kernel=kernel)
     assert json.loads((mdir / "model.json").read_text())["input_mode"] == mode
     glue = (out / "tilt_ctl_model.c").read_text()
-    assert ("tilt_sinf(x12[5]), tilt_cosf(x12[5])" in glue) == (mode == "wrap")
+    assert ("tilt_sincosf(x12[5], &sin5, &cos5);" in glue and "sin5, cos5}" in glue) == (mode == "wrap")
     assert man["model_meta"]["input_mode"] == mode
     assert man["source"] == "nets" and set(man["nets"]) == {"a", "G"} and man["kernel"] == kernel
     # Each output's C-vs-onnxruntime error in units of its scale: a few float32 roundings of the
