@@ -81,14 +81,14 @@ def test_parts_add_up_to_the_measured_step(exact_profile):
     assert json.loads(json.dumps(prof)) == prof       # the JSON the CLI prints
 
 
-def test_call_counts_follow_the_law_and_the_nets(exact_profile, lstm_profile, exact_gen):
+def test_call_counts_follow_the_law_and_the_nets(exact_profile, lstm_profile, exact_gen, lstm_gen):
     """The shadow call stack counts every call of the step: 6 sincos (trajectory), 4 atan2 (law; its
     6 tanh are the inline table kernel, which calls tilt_tanhf only for |x| >= 9, never on this
     flight), 6 + 6 + 4 x 2 square roots (row norms, Cholesky pivots, |v_pair| and w), 4 cos (the
     slew-aware allocation's projection on the reachable tilt), and the exact model's straight-line
     CasADi code calls sincos once per call in its source (an angle's sin and cos paired); the LSTM
     nets (hidden 16 and 64, sequence length 1, the reference kernel) add 2 sigmoids and 2 tanh per
-    hidden unit, and their glue one sincos (psi)."""
+    hidden unit, and their glue one sincos per angle it feeds as (sin, cos)."""
     exact, _ = exact_profile
     model_src = (exact_gen / "tilt_model_affine.c").read_text()
     expected = {"tilt_sincosf": 6 + model_src.count("tilt_sincosf("), "tilt_sinf": None,
@@ -97,7 +97,8 @@ def test_call_counts_follow_the_law_and_the_nets(exact_profile, lstm_profile, ex
     lstm, _ = lstm_profile
     assert lstm["calls"]["tilt_sigmoidf"] == 2 * (16 + 64)
     assert lstm["calls"]["tilt_tanhf"] == 2 * (16 + 64)
-    assert lstm["calls"]["tilt_sincosf"] == 6 + 1 and lstm["calls"].get("tilt_sinf") is None
+    glue = (lstm_gen / "tilt_ctl_model.c").read_text()
+    assert lstm["calls"]["tilt_sincosf"] == 6 + glue.count("tilt_sincosf(") and lstm["calls"].get("tilt_sinf") is None
     assert lstm["calls"]["tilt_cosf"] == 4
 
 
