@@ -106,11 +106,24 @@ def net_features(net: NetSpec, rows) -> np.ndarray:
                     axis=1)
 
 
-def _c_input(net: NetSpec, k: int) -> str:
-    """The C expression of the net's k-th input from x12 (tilt_math's float32 sin/cos for wrapped angles)."""
+def _c_input(net: NetSpec, k: int, paired=frozenset()) -> str:
+    """The C expression of the net's k-th input from x12 (tilt_math's float32 sin/cos for wrapped angles;
+    sin<i>, cos<i> for the states in ``paired``, computed once by tilt_sincosf: _sincos_lines)."""
     i = net.inputs[k]
     t = net.transforms[k] if net.transforms else "id"
+    if t in ("sin", "cos") and i in paired:
+        return f"{t}{i}"
     return f"x12[{i}]" if t == "id" else f"tilt_{t}f(x12[{i}])"
+
+
+def _sincos_lines(nets) -> tuple[frozenset, list[str]]:
+    """(states whose sin and cos both feed the nets, the C lines computing them with one tilt_sincosf:
+    tilt_sinf's and tilt_cosf's bits, one argument reduction; issue 14)."""
+    used = {(t, i) for n in nets for i, t in zip(n.inputs, n.transforms or ()) if t in ("sin", "cos")}
+    paired = frozenset(i for t, i in used if t == "sin" and ("cos", i) in used)
+    lines = [ln for i in sorted(paired) for ln in (f"    float sin{i};", f"    float cos{i};",
+                                                    f"    tilt_sincosf(x12[{i}], &sin{i}, &cos{i});")]
+    return paired, lines
 
 
 def _f32_floor(v: float) -> float:
@@ -189,6 +202,7 @@ def _model_unit(spec: ControllerSpec, spec_hash: str) -> dict[str, str]:
               "    return true;", "}", ""]
     else:
         na, ng = spec.net("a"), spec.net("G")
+        paired, sincos = _sincos_lines((na, ng))
         ua, ug = f"TILT_NN_{na.c_name.upper()}", f"TILT_NN_{ng.c_name.upper()}"
 
         def call(n, inp, out):
@@ -200,9 +214,12 @@ def _model_unit(spec: ControllerSpec, spec_hash: str) -> dict[str, str]:
               *(["static bool tilt_ctl_model_in_box_(const float* const v, const float* const lo, const float* const hi,",
                  "                                   const int32_t n);"] if spec.has_envelope else []), "",
               *(_box_arrays(spec) if spec.has_envelope else []),
+              "/* Without branches (half the cost of a short-circuit loop): the exponent field plus one",
+              " * carries into bit 31 exactly when it is all ones (inf, NaN). */",
               "static bool tilt_ctl_model_finite_(const float* const v, const int32_t n)", "{",
-              "    bool ok = true;", "    for (int32_t i = 0; i < n; ++i) {", "        ok = ok && tilt_isfinitef(v[i]);",
-              "    }", "    return ok;", "}", "",
+              "    uint32_t carry = 0u;", "    for (int32_t i = 0; i < n; ++i) {",
+              "        carry |= (tilt_float_to_bits(v[i]) & 0x7F800000u) + 0x00800000u;",
+              "    }", "    return (carry & 0x80000000u) == 0u;", "}", "",
               *(["/* Every input within [lo, hi] (a float32 comparison: the bounds are rounded outward, so every",
                  " * training sample is inside). */",
                  "static bool tilt_ctl_model_in_box_(const float* const v, const float* const lo, const float* const hi,",
@@ -221,21 +238,23 @@ def _model_unit(spec: ControllerSpec, spec_hash: str) -> dict[str, str]:
               "                           float a[6], float g_colmajor[48], bool* const inside)", "{",
               "    float x12[12];", "    float g_rowmajor[48];", *([] if stateful else ["    (void)st;"]),
               "    for (int32_t i = 0; i < 6; ++i) {", "        x12[i] = x[i];", "        x12[6 + i] = x_dot[i];", "    }",
-              "    {",
-              f"        const float a_in[{ua}_IN] = {{{', '.join(_c_input(na, k) for k in range(len(na.inputs)))}}};",
-              f"        const float g_in[{ug}_IN] = {{{', '.join(_c_input(ng, k) for k in range(len(ng.inputs)))}}};",
+              *sincos, "    {",
+              f"        const float a_in[{ua}_IN] = {{{', '.join(_c_input(na, k, paired) for k in range(len(na.inputs)))}}};",
+              f"        const float g_in[{ug}_IN] = {{{', '.join(_c_input(ng, k, paired) for k in range(len(ng.inputs)))}}};",
               *([f"        *inside = tilt_ctl_model_in_box_(a_in, tilt_ctl_model_a_lo, tilt_ctl_model_a_hi, {ua}_IN)",
                  f"                  && tilt_ctl_model_in_box_(g_in, tilt_ctl_model_g_lo, tilt_ctl_model_g_hi, {ug}_IN);"]
                 if spec.has_envelope else ["        *inside = true;   /* no envelope recorded with the model */"]),
               call(na, "a_in", "a"), call(ng, "g_in", "g_rowmajor"), "    }",
-              "    for (int32_t r = 0; r < 6; ++r) {", "        for (int32_t c = 0; c < 8; ++c) {",
-              "            g_colmajor[r + 6 * c] = g_rowmajor[8 * r + c];", "        }", "    }",
-              "    return tilt_ctl_model_finite_(a, 6) && tilt_ctl_model_finite_(g_colmajor, 48);", "}", ""]
+              "    {   /* the transposition, G's finiteness checked on the way (as tilt_ctl_model_finite_) */",
+              "        uint32_t carry = 0u;",
+              "        for (int32_t r = 0; r < 6; ++r) {", "            for (int32_t c = 0; c < 8; ++c) {",
+              "                const float v = g_rowmajor[8 * r + c];", "                g_colmajor[r + 6 * c] = v;",
+              "                carry |= (tilt_float_to_bits(v) & 0x7F800000u) + 0x00800000u;", "            }", "        }",
+              "        return tilt_ctl_model_finite_(a, 6) && ((carry & 0x80000000u) == 0u);", "    }", "}", ""]
     h, c = "\n".join(H), "\n".join(C)
     own = {"tilt_ctl_model_reset", "tilt_ctl_model_affine", "tilt_ctl_model_finite_", "tilt_ctl_model_in_box_",
-           "tilt_model_affine",
-           "tilt_sinf", "tilt_cosf",
-           "tilt_isfinitef", "sizeof", *(f"tilt_nn_{n}_{s}" for n in NET_NAMES.values() for s in ("run", "step", "reset"))}
+           "tilt_model_affine", "tilt_sinf", "tilt_cosf", "tilt_sincosf",
+           "tilt_isfinitef", "tilt_float_to_bits", "sizeof", *(f"tilt_nn_{n}_{s}" for n in NET_NAMES.values() for s in ("run", "step", "reset"))}
     smc_to_c.check_float32_clean(c, allowed_calls=smc_to_c.ALLOWED_CALLS | own)
     return {"tilt_ctl_model.h": h, "tilt_ctl_model.c": c}
 

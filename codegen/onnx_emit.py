@@ -54,6 +54,7 @@ import numpy as np
 import onnx
 
 from codegen import onnx_export, runtime
+from codegen.onnx_asm import ASM_GUARD, VLDM_FIRST, VLDM_MAX, load, regs, vldm
 from codegen.filters import c_array, c_float, c_ident
 from codegen.onnx_plan import Op, Plan, analyze, figures, model_and_bytes
 
@@ -259,10 +260,12 @@ KERNELS = ("fast", "reference")
 DEFAULT_KERNEL = "fast"
 FAST_BLOCK = 8           # outputs per block of a wide dense layer: 8 sums + 2 x 8 weights in S registers
 FAST_X_STEP = 4          # inputs per iteration of a wide layer's loop: one VLDM of 4, two of 16 weights
+FAST_X_STEP_PLAIN = 8    # the same for a layer whose stores fold no activation: one VLDM of 8, four of 16
 FAST_ROW_MAX_K = 7       # up to this many inputs a dense layer goes output by output, x in registers
-VLDM_FIRST = 16          # VLDM loads into s16..s31 (callee-saved: the kernels' own calls keep them)
-VLDM_MAX = 16
-ASM_GUARD = "#if defined(__GNUC__) && defined(__arm__) && defined(__ARM_FP)"
+# The LSTM's gate rows times the tables' scales (i, o: 16, c: 32; exact), taken by the scaled kernels
+# tilt_*_table{16,32}_inline: the same bits as unscaled gates (tests/codegen/test_onnx_c.py).
+LSTM_GATE_PRESCALE = True
+LSTM_GATE_SCALES = (16.0, 32.0, 16.0)     # gates i, c, o
 
 
 def _folded(op: Op) -> str:
@@ -283,15 +286,15 @@ class _FastEmitter(_Emitter):
     """The fast kernel (``kernel="fast"``): per output or per LSTM unit one bias-first fmaf chain
     (fmaf is exactly rounded, IEEE 754: VFMA.F32 on the M4F, libm's or the FMA instruction on the
     host, the same bits), weights stored in load order and loaded by VLDM blocks on ARM (C loads
-    elsewhere), the elementwise ops that follow a dense layer folded into its stores (a Mul by a
-    constant then an Add of one become one fmaf), the LSTM's gates and cell fused per unit, and
-    tanh/sigmoid by the inline table kernels of tilt_math.h (<= 1.003 / 1.084 ulp). The sums' order
-    and roundings differ from the reference kernel's: another function of the same graph,
-    bit-identical on every target."""
+    elsewhere), the elementwise ops after a dense layer folded into its stores (Mul then Add: one
+    fmaf), the LSTM's gates and cell fused per unit, tanh/sigmoid by tilt_math.h's inline table kernels
+    (activation_tables.TABLE_MAX_ULP). Another function of the graph than the reference kernel's (other
+    sums' order and roundings), bit-identical on every target."""
 
     def __init__(self, plan: Plan, name: str, upper: str):
         super().__init__(plan, name, upper)
         self.tanh, self.sigmoid = "tilt_tanhf_table_inline", "tilt_sigmoidf_table_inline"
+        self.prescale = LSTM_GATE_PRESCALE
         self.packed: list[tuple[str, str, np.ndarray]] = []     # (array, size macro, floats)
         self.used: set[str] = set()
 
@@ -353,6 +356,15 @@ class _FastEmitter(_Emitter):
             cur, j = op.out, j + 1
         return chain, cur, j
 
+    def scale_offset(self, chain, n: int):
+        """(scale[n], offset[n]) when ``chain`` is a Mul then an Add of constant arrays, else None."""
+        if len(chain) != 2 or any(c.kind != "bin" for c in chain) or [c.attrs["sym"] for c in chain] != ["*", "+"]:
+            return None
+        others = [c.attrs["b"] if c.attrs["a"][0] == "buf" else c.attrs["a"] for c in chain]
+        if any(o[0] != "arr" or o[1] not in self.p.consts or self.p.consts[o[1]].size != n for o in others):
+            return None
+        return [np.asarray(self.p.consts[o[1]], np.float32).reshape(-1) for o in others]
+
     def epilogue(self, chain, v: str, idx: str, ind: str) -> list[str]:
         """Statements applying ``chain`` to the float variable ``v`` of output ``idx``."""
         out, n = [], 0
@@ -377,24 +389,6 @@ class _FastEmitter(_Emitter):
             n += 1
         return out
 
-    def _vldm(self, ptr: str, first: int, n: int, names: list[str], mem: str | None = None) -> str:
-        outs = ", ".join(f'"=t"({r})' for r in names)
-        ins = f' : "m"(*(const float (*)[{n}]){mem})' if mem else ""
-        return f'__asm__("vldmia %0!, {{s{first}-s{first + n - 1}}}" : "+r"({ptr}), {outs}{ins});'
-
-    def _regs(self, names: list[str], first: int, ind: str) -> list[str]:
-        return [f'{ind}register float {r} __asm__("s{first + i}");' for i, r in enumerate(names)]
-
-    def _load(self, ptr: str, n: int, dst: list[str], ind: str, asm: bool = True) -> list[str]:
-        """dst[i] = ptr[i], ptr += n: one VLDM on ARM (when n fits s16..s31), C loads elsewhere.
-        The weights are const arrays nothing writes, so the asm needs no memory input for them."""
-        c_path = [f"{ind}const float {d} = {ptr}[{i}];" for i, d in enumerate(dst)] + [f"{ind}{ptr} += {n};"]
-        if not asm or n > VLDM_MAX:
-            return c_path
-        regs = [f"r{i}" for i in range(n)]
-        return ["#if TILT_NN_VLDM", f"{ind}{self._vldm(ptr, VLDM_FIRST, n, regs)}",
-                *[f"{ind}const float {d} = r{i};" for i, d in enumerate(dst)], "#else", *c_path, "#endif"]
-
     def dense_fast(self, op: Op, chain, dst: str) -> list[str]:
         a = op.attrs
         K, N = a["k"], a["n"]
@@ -411,42 +405,49 @@ class _FastEmitter(_Emitter):
                  f"x in registers{folded} */",
                  f"        const float* w = {arr};",
                  *[f"        const float x{k} = {x}[{k}];" for k in range(K)],
-                 "#if TILT_NN_VLDM", *self._regs([f"r{i}" for i in range(K + 1)], VLDM_FIRST, "        "), "#endif",
+                 "#if TILT_NN_VLDM", *regs([f"r{i}" for i in range(K + 1)], VLDM_FIRST, "        "), "#endif",
                  f"        for (int32_t j = 0; j < {nn}; ++j) {{",
-                 *self._load("w", K + 1, [f"u{i}" for i in range(K + 1)], "            "),
+                 *load("w", K + 1, [f"u{i}" for i in range(K + 1)], "            "),
                  f"            float v = {_fma_chain('u0', [(f'u{k + 1}', f'x{k}') for k in range(K)])};",
                  *self.epilogue(chain, "v", "j", "            "),
                  f"            {y}[j] = v;", "        }", "    }"]
             return L
         # wide layer: blocks of FAST_BLOCK outputs {b[B], W[k][B] for each k}, k in index order
-        data, blocks = [], []
+        scaled = self.scale_offset(chain, N)
+        data, blocks, scale_at = [], [], []
         for j0 in range(0, N, FAST_BLOCK):
             B = min(FAST_BLOCK, N - j0)
             blocks.append((j0, B))
             data += [b[j0:j0 + B], W[:, j0:j0 + B].reshape(-1)]
-        arr, _ = self.pack("w", np.concatenate(data), f"{op.node}: per block of {FAST_BLOCK} outputs b[], W[k][]")
+            if scaled is not None:        # its scaling after its weights; the C path reads it by index
+                scale_at.append(sum(len(v) for v in data))
+                data += [scaled[0][j0:j0 + B], scaled[1][j0:j0 + B]]
+        arr, _ = self.pack("w", np.concatenate(data), f"{op.node}: per block of {FAST_BLOCK} outputs b[], W[k][]"
+                           + (", then its scale[] and offset[]" if scaled is not None else ""))
         kk = self.size_macro(f"{a['w'].upper()[3:]}_K", K, f"{op.node}: inputs")
         L = [f"    {{   /* {op.node}: {y} = W x + b, {K} -> {N}, in blocks of {FAST_BLOCK} outputs, "
              f"bias-first fmaf chains{folded} */",
              f"        const float* w = {arr};"]
-        S = FAST_X_STEP if K >= FAST_X_STEP else 2      # inputs per loop iteration: one VLDM of them
+        # inputs per iteration (one VLDM): 8 unless the stores fold an activation (measured: spills)
+        step = FAST_X_STEP_PLAIN if not any(c.kind == "unary" for c in chain) else FAST_X_STEP
+        S = step if K >= step else (FAST_X_STEP if K >= FAST_X_STEP else 2)
         xq = [f"q{q}" for q in range(S)]
-        for j0, B in blocks:
+        for bi, (j0, B) in enumerate(blocks):
             acc = [f"a{i}" for i in range(B)]
             L += [f"        {{   /* outputs {j0}..{j0 + B - 1} */",
                   f"            const float* xp = {x};",
                   *[f"            float a{i} = w[{i}];" for i in range(B)],
                   f"            w += {B};",
                   "#if TILT_NN_VLDM",
-                  *self._regs([f"r{i}" for i in range(2 * B)], VLDM_FIRST, "            "),
-                  *self._regs(xq, VLDM_FIRST - S, "            "),
+                  *regs([f"r{i}" for i in range(2 * B)], VLDM_FIRST, "            "),
+                  *regs(xq, VLDM_FIRST - S, "            "),
                   "#endif",
                   f"            for (int32_t k = 0; k < ({kk} / {S}); ++k) {{",
                   "#if TILT_NN_VLDM",
                   # xp's floats may have been written by C in this function: the "m" input orders them
-                  f"                {self._vldm('xp', VLDM_FIRST - S, S, xq, mem='xp')}"]
+                  f"                {vldm('xp', VLDM_FIRST - S, S, xq, mem='xp')}"]
             for p0 in range(0, S, 2):
-                L += [f"                {self._vldm('w', VLDM_FIRST, 2 * B, [f'r{i}' for i in range(2 * B)])}",
+                L += [f"                {vldm('w', VLDM_FIRST, 2 * B, [f'r{i}' for i in range(2 * B)])}",
                       *[f"                {acc[i]} = fmaf(r{i}, {xq[p0]}, {acc[i]});" for i in range(B)],
                       *[f"                {acc[i]} = fmaf(r{B + i}, {xq[p0 + 1]}, {acc[i]});" for i in range(B)]]
             L += ["#else", *[f"                const float x{q} = xp[{q}];" for q in range(S)]]
@@ -457,10 +458,18 @@ class _FastEmitter(_Emitter):
                 L += ["            {   /* an input left over by the loop */", "                const float xl = xp[0];",
                       *[f"                {acc[i]} = fmaf(w[{i}], xl, {acc[i]});" for i in range(B)],
                       f"                w += {B};", "                xp += 1;", "            }"]
-            for i in range(B):
-                L += [f"            {{", f"                float v = {acc[i]};",
-                      *self.epilogue(chain, "v", str(j0 + i), "                "),
-                      f"                {y}[{j0 + i}] = v;", "            }"]
+            if scaled is not None:            # y = acc * scale + offset, the constants by one VLDM
+                L += ["#if TILT_NN_VLDM", f"            {vldm('w', VLDM_FIRST, 2 * B, [f'r{i}' for i in range(2 * B)])}",
+                      *[f"            {y}[{j0 + i}] = fmaf({acc[i]}, r{i}, r{B + i});   /* {folded[2:]} */" for i in range(B)],
+                      "#else",
+                      # constant indices (gcc folds them, and vectorises the block with -mfma)
+                      *[f"            {y}[{j0 + i}] = fmaf({acc[i]}, {arr}[{scale_at[bi] + i}], {arr}[{scale_at[bi] + B + i}]);"
+                        for i in range(B)], f"            w += {2 * B};", "#endif"]
+            else:
+                for i in range(B):
+                    L += [f"            {{", f"                float v = {acc[i]};",
+                          *self.epilogue(chain, "v", str(j0 + i), "                "),
+                          f"                {y}[{j0 + i}] = v;", "            }"]
             L.append("        }")
         L.append("    }")
         return L
@@ -471,12 +480,13 @@ class _FastEmitter(_Emitter):
         a, c = dense.attrs, cell.attrs
         K, H = a["k"], c["h"]
         W, b = self.p.consts[a["w"]], self.p.consts[a["bias"]]       # (K, 3H) columns i, c, o; (3H,)
+        scales = LSTM_GATE_SCALES if self.prescale else (1.0, 1.0, 1.0)
         unit = []
         for j in range(H):
             for g in range(3):
                 col = g * H + j
-                unit += [b[col], *W[:, col]]
-        arr, _ = self.pack("g", unit, f"{cell.node}: per unit b_i, w_i[{K}], b_c, w_c[{K}], b_o, w_o[{K}]")
+                unit += [np.float32(scales[g]) * np.float32(v) for v in (b[col], *W[:, col])]
+        arr, _ = self.pack("g", unit, f"{cell.node}: per unit b_i, w_i[{K}], b_c, w_c[{K}], b_o, w_o[{K}]" + (" (times 16, 32, 16)" if self.prescale else ""))
         hm = self.size_macro("HIDDEN", H, "LSTM hidden size")
         x, h = self.cexpr(dense.reads[0]), self.cexpr(cell.out)
         cb = self.cexpr(c["c"]) if c["c"] else None
@@ -492,17 +502,24 @@ class _FastEmitter(_Emitter):
              f"        const float* g = {arr};",
              *[f"        const float x{k} = {x}[{k}];" for k in range(K)]]
         if nreg <= VLDM_MAX:
-            L += ["#if TILT_NN_VLDM", *self._regs([f"r{i}" for i in range(nreg)], VLDM_FIRST, "        "), "#endif"]
+            L += ["#if TILT_NN_VLDM", *regs([f"r{i}" for i in range(nreg)], VLDM_FIRST, "        "), "#endif"]
         L.append(f"        for (int32_t j = 0; j < {hm}; ++j) {{")
         names = [[f"u{gi}_{e}" for e in range(K + 1)] for gi in range(3)]
         if whole:
-            L += self._load("g", G, [n for gate in names for n in gate], "            ")
+            L += load("g", G, [n for gate in names for n in gate], "            ", writeback=False)
         else:
             for gi in range(3):
-                L += self._load("g", K + 1, names[gi], "            ", asm=K + 1 <= VLDM_MAX)
+                L += load("g", K + 1, names[gi], "            ", asm=K + 1 <= VLDM_MAX)
         L.append(f"            /* {cell.node} gates i, c, o: W x + b */")
         for gi, z in enumerate(("zi", "zc", "zo")):
             L.append(f"            const float {z} = {_fma_chain(names[gi][0], [(names[gi][k + 1], f'x{k}') for k in range(K)])};")
+        if self.prescale:   # zi, zo: 16 x, zc: 32 x (in the rows); c comes as 32 c from the x32 tanh rows
+            L += [f"            /* {cell.node} cell: c = i*g, h = o*tanh(c); zi, zo: 16 x, zc: 32 x, cj32: 32 c */",
+                  "            const float cj32 = tilt_sigmoidf_table16_inline(zi) * tilt_tanhf_table32x32_inline(zc);",
+                  *([f"            {cb}[j] = cj32 * 0.03125f;"] if cb else []),
+                  f"            {h}[j] = tilt_sigmoidf_table16_inline(zo) * tilt_tanhf_table32_inline(cj32);",
+                  "        }", "    }"]
+            return L
         L += [f"            /* {cell.node} cell: c = i*g, h = o*tanh(c) */",
               f"            const float cj = {self.sigmoid}(zi) * {self.tanh}(zc);",
               *([f"            {cb}[j] = cj;"] if cb else []),

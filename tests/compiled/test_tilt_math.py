@@ -39,9 +39,10 @@ ULP_BOUNDS = {
     "atan2f": 2.5,
     "sqrtf": 0.5,
     "fourth_rootf": 1.0,
-    # the table kernels on the same sweeps as tanhf / sigmoidf (their tails are today's kernels')
-    "tanhf_table": 1.01,
-    "sigmoidf_table": 2.5,
+    # the table kernels on the same sweeps as tanhf / sigmoidf (their tails are today's kernels'):
+    # every float's bound (math_bench.TABLE_MAX_ULP: the table or, beyond it, tilt_tanhf/tilt_sigmoidf)
+    "tanhf_table": math_bench.TABLE_MAX_ULP["tilt_tanhf_table"],
+    "sigmoidf_table": math_bench.TABLE_MAX_ULP["tilt_sigmoidf_table"],
 }
 
 
@@ -262,7 +263,15 @@ def test_results_stay_in_range(vlib):
     assert np.all(vlib.call1("tilt_expf", x) >= 0.0)
 
 
-# ---- the object code: no libm, no double, no FMA ---------------------------------------------------
+# ---- the object code: no libm but the table kernels' fmaf, no double, no implicit FMA ----------------
+# The table kernels (revision 6) use fmaf explicitly (exactly rounded): VFMA.F32 on the M4F, vfmadd
+# with -mfma, a call to libm's fmaf on an x86-64 build without it. Nothing else fuses or calls out.
+TABLE_KERNELS = ("tilt_tanhf_table", "tilt_sigmoidf_table")
+
+
+def _bodies(dis: str) -> dict:
+    """objdump -d text -> {function: its disassembly}."""
+    return {m.group(1): m.group(2) for m in re.finditer(r"<(\w+)>:\n(.*?)(?=\n\n|\Z)", dis, re.S)}
 
 def _host_object(out: Path, opt: str, cc: str = toolchain.HOST_CC) -> Path:
     toolchain.run_compiler([cc, opt, *toolchain.STRICT_WARNINGS, *toolchain.DETERMINISM,
@@ -279,14 +288,20 @@ def _undefined_symbols(nm: str, obj: Path) -> list[str]:
 @pytest.mark.parametrize("opt", ["-O0", "-O2", "-Os", "-O3"])
 def test_host_object_has_no_undefined_symbols(tmp_path, opt):
     obj = _host_object(tmp_path / "tilt_math.o", opt)
-    assert _undefined_symbols("nm", obj) == []
+    assert _undefined_symbols("nm", obj) == ["fmaf"]            # the table kernels' (no -mfma)
+    if _host_has_fma():
+        toolchain.run_compiler([toolchain.HOST_CC, opt, "-mfma", *toolchain.STRICT_WARNINGS, *toolchain.DETERMINISM,
+                                f"-I{toolchain.FIRMWARE}", "-c", str(SRC), "-o", str(tmp_path / "fma.o")])
+        assert _undefined_symbols("nm", tmp_path / "fma.o") == []
 
 
 def test_host_sqrt_is_one_instruction(tmp_path):
     obj = _host_object(tmp_path / "tilt_math.o", "-O2")
     toolchain.require("objdump")
     dis = subprocess.run(["objdump", "-d", str(obj)], capture_output=True, text=True, check=True).stdout
-    assert "call" not in dis  # nothing is called from any tilt_ function
+    relocated = subprocess.run(["objdump", "-dr", str(obj)], capture_output=True, text=True, check=True).stdout
+    calls = {fn: set(re.findall(r"R_X86_64_PLT32\s+(\w+)", body)) for fn, body in _bodies(relocated).items()}
+    assert {fn: c for fn, c in calls.items() if c} == {k: {"fmaf"} for k in TABLE_KERNELS}   # nothing else calls
     for fn, n_sqrt in (("tilt_sqrtf", 1), ("tilt_fourth_rootf", 2)):
         body = dis.split(f"<{fn}>:")[1].split("\n\n")[0]
         assert body.count("sqrtss") == n_sqrt, body
@@ -295,7 +310,7 @@ def test_host_sqrt_is_one_instruction(tmp_path):
 
 def test_clang_builds_it_too(tmp_path):
     obj = _host_object(tmp_path / "tilt_math_clang.o", "-O2", cc="clang")
-    assert _undefined_symbols("nm", obj) == []
+    assert _undefined_symbols("nm", obj) == ["fmaf"]
 
 
 @pytest.fixture(scope="module")
@@ -316,7 +331,9 @@ def test_arm_disassembly_is_single_precision_without_fma(arm_object):
                          text=True, check=True).stdout
     assert ".f64" not in dis
     cond = r"(?:eq|ne|cs|cc|mi|pl|vs|vc|hi|ls|ge|lt|gt|le)?"
-    assert not re.search(rf"\bv(?:fma|fms|fnma|fnms|mla|mls|nmla|nmls){cond}\.", dis)
+    fused = {fn: len(re.findall(rf"\bv(?:fma|fms|fnma|fnms|mla|mls|nmla|nmls){cond}\.", body))
+             for fn, body in _bodies(dis).items()}
+    assert {fn: n for fn, n in fused.items() if n} == {k: 3 for k in TABLE_KERNELS}   # their fmaf, nothing else
     assert re.search(rf"\bvsqrt{cond}\.f32\b", dis)
     assert not re.search(r"\bbl\b", dis)  # no calls at all: everything is inline or in-file
     assert "__aeabi" not in dis
@@ -442,7 +459,7 @@ def _host_hashes(tmp_path: Path, cc: str, opt: str = "-O2", flags=tuple(toolchai
     exe = tmp_path / f"xcheck_{cc}{opt}{abs(hash(tuple(flags)))}"
     toolchain.run_compiler([cc, opt, *toolchain.STRICT_WARNINGS, *flags,
                             f"-I{toolchain.FIRMWARE}", str(SRC), str(tmp_path / "xcheck.c"),
-                            str(tmp_path / "host_main.c"), "-o", str(exe)])
+                            str(tmp_path / "host_main.c"), "-o", str(exe), "-lm"])   # fmaf without -mfma
     out = subprocess.run([str(exe)], capture_output=True, text=True, check=True, timeout=60).stdout
     return out.split()
 
@@ -485,7 +502,7 @@ def test_same_bits_under_asan_and_ubsan(tmp_path):
     toolchain.run_compiler([toolchain.HOST_CC, "-O1", "-g", "-fsanitize=address,undefined",
                             "-fno-sanitize-recover=all", *toolchain.STRICT_WARNINGS, *toolchain.DETERMINISM,
                             f"-I{toolchain.FIRMWARE}", str(SRC), str(tmp_path / "xcheck.c"),
-                            str(tmp_path / "host_main.c"), "-o", str(exe)])
+                            str(tmp_path / "host_main.c"), "-o", str(exe), "-lm"])
     san = subprocess.run([str(exe)], capture_output=True, text=True, check=True, timeout=120).stdout.split()
     assert san == _host_hashes(tmp_path, "gcc")
 
@@ -525,6 +542,8 @@ GOLDEN_HASHES = {
         "0f406a21", "30029612"],
     5: ["6e40ac5e", "1c17ea89", "ee516504", "87cf479b", "aaf12b95", "6d4b93ef", "dda4275e",
         "0f406a21", "30029612"],   # revision 5 only adds functions
+    6: ["6e40ac5e", "1c17ea89", "ee516504", "87cf479b", "aaf12b95", "6d4b93ef", "dda4275e",
+        "0f406a21", "30029612"],   # revision 6 changes only the table kernels (TABLE_GOLDEN_HASHES)
 }
 
 
@@ -565,10 +584,11 @@ def _table_range_inputs(lim: float, tiny_from: float) -> np.ndarray:
     return x[np.abs(x) < lim]
 
 
-# Max ulp over EVERY float of the table ranges (exhaustive run, tilt_math.h): tanh 1.0025 on
-# 2^-12 <= |x| < 9, sigmoid 1.0836 on |x| < 16; the bounds sit just above.
-TABLE_ULP_BOUNDS = {"tilt_tanhf_table": (9.0, 2.0 ** -12, np.tanh, 1.01),
-                    "tilt_sigmoidf_table": (16.0, 2.0 ** -30, lambda v: 1.0 / (1.0 + np.exp(-v)), 1.09)}
+# Max ulp inside the tables (math_bench.TABLE_RANGE_ULP): tanh on |x| < 9 (tiny and subnormal x
+# included: the middle row is fitted for relative accuracy), sigmoid on |x| < 16.
+TABLE_ULP_BOUNDS = {"tilt_tanhf_table": (9.0, 2.0 ** -40, np.tanh, math_bench.TABLE_RANGE_ULP["tilt_tanhf_table"]),
+                    "tilt_sigmoidf_table": (16.0, 2.0 ** -30, lambda v: 1.0 / (1.0 + np.exp(-v)),
+                                            math_bench.TABLE_RANGE_ULP["tilt_sigmoidf_table"])}
 
 
 @pytest.mark.parametrize("name", sorted(TABLE_ULP_BOUNDS))
@@ -593,6 +613,41 @@ def test_tanh_table_is_odd_bitwise(vlib):
     x = _symmetry_inputs()
     assert np.array_equal(vlib.call1("tilt_tanhf_table", -x).view(np.uint32),
                           (-vlib.call1("tilt_tanhf_table", x)).view(np.uint32))
+
+
+def test_prescaled_table_kernels_equal_the_table_kernels_bitwise(vlib):
+    """tilt_tanhf_table32_inline(32 x) == tilt_tanhf_table(x), tilt_sigmoidf_table16_inline(16 x) ==
+    tilt_sigmoidf_table(x), bit for bit (the fast LSTM kernel's gates, their scale folded into the weights):
+    random bit patterns (scaled value finite), every 16th float of the tables' ranges, and their edges."""
+    rng = np.random.default_rng(15)
+    x = rng.integers(0, 2**32, 2_000_000, dtype=np.uint64).astype(np.uint32).view(np.float32)
+    x = np.concatenate([x, _all_floats_between(2.0 ** -20, 20.0, step=16), np.float32([0.0, np.inf, np.nan])])
+    x = np.concatenate([x, -x])
+    for name, scaled, s in (("tilt_tanhf_table", "tilt_tanhf_table32_inline", 32.0),
+                            ("tilt_sigmoidf_table", "tilt_sigmoidf_table16_inline", 16.0)):
+        with np.errstate(over="ignore"):
+            y = (x * np.float32(s)).astype(np.float32)
+        keep = np.isfinite(y) | ~np.isfinite(x)
+        assert np.array_equal(vlib.call1(scaled, y[keep]).view(np.uint32), vlib.call1(name, x[keep]).view(np.uint32)), name
+
+
+def test_tanh32_rows_are_the_rows_times_32_and_give_32_tanh(vlib):
+    """tilt_tanh32_rows_ is tilt_tanh_rows_ times 32 bit for bit, and tilt_tanhf_table32x32_inline(y) ==
+    32 * tilt_tanhf_table32_inline(y) bit for bit wherever no partial result is subnormal (|y| >= 2^-100 here)."""
+    text = SRC.read_text()
+    block = text.split("tilt_tanh32_rows_[2 * TILT_TANH_HALF_ROWS_ + 1][4] = {", 1)[1].split("};", 1)[0]
+    rows32 = np.array([np.float32(v[:-1]) for v in re.findall(r"[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?f", block)],
+                      dtype=np.float32).reshape(-1, 4)
+    rows, _ = math_bench.tables_in_source(text)
+    assert np.array_equal(rows32.view(np.uint32), (np.float32(32.0) * rows).view(np.uint32))
+    rng = np.random.default_rng(16)
+    y = rng.integers(0, 2**32, 2_000_000, dtype=np.uint64).astype(np.uint32).view(np.float32)
+    y = np.concatenate([y, _all_floats_between(2.0 ** -15, 300.0, step=16), np.float32([np.inf, np.nan])])
+    y = np.concatenate([y, -y])
+    y = y[~(np.abs(y) < 2.0 ** -100)]
+    want = (np.float32(32.0) * vlib.call1("tilt_tanhf_table32_inline", y)).astype(np.float32)
+    got = vlib.call1("tilt_tanhf_table32x32_inline", y)
+    assert np.array_equal(got.view(np.uint32), want.view(np.uint32))
 
 
 def test_table_kernel_results_stay_in_range(vlib):
@@ -656,28 +711,33 @@ def _table_hashes(tmp_path: Path, build: str) -> list[str]:
         opt = build.split()[1]
         elf = build_program(f"xtable{opt}", [tmp_path / "xcheck_table.c", tmp_path / "arm_main.c"], opt=opt, build_dir=tmp_path)
         return run_program(elf).split()[:2]
-    cc, opt = build.split()
-    exe = tmp_path / f"xtable_{cc}{opt}"
-    toolchain.run_compiler([cc, opt, *toolchain.STRICT_WARNINGS, *toolchain.DETERMINISM, f"-I{toolchain.FIRMWARE}",
-                            str(SRC), str(tmp_path / "xcheck_table.c"), str(tmp_path / "host_main.c"), "-o", str(exe)])
+    cc, opt, *extra = build.split()
+    exe = tmp_path / f"xtable_{cc}{opt}{''.join(extra)}"
+    toolchain.run_compiler([cc, opt, *extra, *toolchain.STRICT_WARNINGS, *toolchain.DETERMINISM, f"-I{toolchain.FIRMWARE}",
+                            str(SRC), str(tmp_path / "xcheck_table.c"), str(tmp_path / "host_main.c"), "-o", str(exe),
+                            "-lm"])   # fmaf: a libm call without -mfma
     return subprocess.run([str(exe)], capture_output=True, text=True, check=True, timeout=60).stdout.split()[:2]
 
 
-# Output-bit fingerprint of the table kernels (TABLE_XCHECK_C), recorded at TILT_MATH_REVISION 5.
-TABLE_GOLDEN_HASHES = {5: ["69a2be7d", "10c86c6d"]}
+# Output-bit fingerprint of the table kernels (TABLE_XCHECK_C) per TILT_MATH_REVISION.
+TABLE_GOLDEN_HASHES = {5: ["69a2be7d", "10c86c6d"],
+                       6: ["9459add3", "87fdc139"]}   # fmaf cubics on uniform segments (issue 14)
 
 
 def test_table_kernels_bit_identical_on_gcc_clang_and_cortex_m4f(tmp_path):
     ref = _table_hashes(tmp_path, "gcc -O2")
     builds = ["gcc -O0", "gcc -O3", "clang -O2", "clang -O0", "m4f -O2", "m4f -Os", "m4f -O0"]
+    if _host_has_fma():   # fmaf as the FMA instruction (hil/build.py's host flag) instead of libm's: the same bits
+        builds += ["gcc -O2 -mfma", "clang -O2 -mfma", "gcc -O3 -march=native"]
     assert {b: _table_hashes(tmp_path, b) for b in builds} == {b: ref for b in builds}
     revision = int(re.search(r"#define TILT_MATH_REVISION (\d+)", HDR.read_text()).group(1))
     assert ref == TABLE_GOLDEN_HASHES[revision]
 
 
 # M4F instructions per call, net of the call overhead (math_bench.arm_cost_table, same inputs as the
-# reference kernels'): measured 21.0 (tanh) and 20.0 (sigmoid) against 52.0 and 54.0 in the same run.
-TABLE_COST_BOUNDS = {"tilt_tanhf_table": 22, "tilt_sigmoidf_table": 21}
+# reference kernels'): measured 15.0 (tanh) and 14.0 (sigmoid) against 52.0 and 54.0 in the same run
+# (revision 5's table kernels: 21.0 and 20.0).
+TABLE_COST_BOUNDS = {"tilt_tanhf_table": 15, "tilt_sigmoidf_table": 14}
 
 
 def test_table_kernels_cost_on_the_cortex_m4f(tmp_path):
@@ -685,16 +745,21 @@ def test_table_kernels_cost_on_the_cortex_m4f(tmp_path):
     for name, bound in TABLE_COST_BOUNDS.items():
         row = table[name]
         assert row["tilt"] <= bound, (name, row)
-        assert row["ratio_to_reference"] <= 0.45, (name, row)   # vs today's kernel, this run
+        assert row["ratio_to_reference"] <= 0.3, (name, row)   # vs today's kernel, this run
 
 
 def test_table_kernels_cost_on_the_host(tmp_path):
-    exe = math_bench.build_driver(tmp_path)
+    """Built as the host firmware is (hil.build.host_fma_flags: -mfma when the CPU has FMA), the table
+    kernels cost at most 0.6 of today's; without FMA their three fmaf are libm calls and the bound is
+    today's cost."""
+    from hil.build import host_fma_flags
+    exe = math_bench.build_driver(tmp_path, host_fma_flags())
+    bound = 0.6 if host_fma_flags() else 1.0
     base = math_bench.callgrind_instructions(exe, "identity", tmp_path) / math_bench.N_CALLS
     for name, today in (("tilt_tanhf_table", "tilt_tanhf"), ("tilt_sigmoidf_table", "tilt_sigmoidf")):
         new = math_bench.callgrind_instructions(exe, name, tmp_path) / math_bench.N_CALLS - base
         old = math_bench.callgrind_instructions(exe, today, tmp_path) / math_bench.N_CALLS - base
-        assert new <= 0.6 * old, (name, new, old)
+        assert new <= bound * old, (name, new, old)
 
 
 # ---- tilt_sincosf: tilt_sinf and tilt_cosf in one call ----------------------------------------------

@@ -46,6 +46,9 @@ TILT_VEC1(tilt_sqrtf)
 TILT_VEC1(tilt_fourth_rootf)
 TILT_VEC1(tilt_tanhf_table)
 TILT_VEC1(tilt_sigmoidf_table)
+TILT_VEC1(tilt_tanhf_table32_inline)
+TILT_VEC1(tilt_sigmoidf_table16_inline)
+TILT_VEC1(tilt_tanhf_table32x32_inline)
 void tilt_sincosf_v(const float* const x, float* const s, float* const c, const size_t n);
 void tilt_sincosf_v(const float* const x, float* const s, float* const c, const size_t n)
 { size_t i; for (i = 0u; i < n; ++i) { tilt_sincosf(x[i], &s[i], &c[i]); } }
@@ -226,164 +229,11 @@ def arm_cost_table(work_dir: Path) -> dict:
     return table
 
 
-# ---- the table kernels (tilt_tanhf_table, tilt_sigmoidf_table): their coefficients ----------------
-#
-# Both kernels evaluate one cubic c0 + t (c1 + t (c2 + t c3)) per segment (float32, Horner, no FMA),
-# with t exact:
-#   tanh:    segments of 1/32 of a binade for |x| in [2^-12, 9): row = (bits(|x|) - TANH_LO_BITS) >> 18,
-#            t = the 18 low bits of bits(|x|) as an integer (exact in float), so no float->int convert;
-#            rows for x < 0 hold the negated cubic (tanh(-x) = -tanh(x) bit for bit);
-#   sigmoid: segments of width 1/16 for x in (-16, 16): i = trunc(16 x), t = 16 x - i in (-1, 1),
-#            row i + 255 (i = 0 covers (-1/16, 1/16)).
-# Fit: weighted least squares on Chebyshev nodes refined by Lawson iterations (minimax relative error
-# in float64), coefficients rounded to float32, then c0..c2 nudged by up to 3 ulp each where that lowers
-# the float32 error on 20,001 floats of the segment (the C's own arithmetic, emulated in numpy
-# float32). Deterministic: the same numpy gives the same table; tests/compiled/test_tilt_math.py
-# refits rows and compares them with the tables in tilt_math.c.
-
-TANH_LO_BITS = 0x39800000      # 2^-12: below it tanh(x) rounds to x
-TANH_HI_BITS = 0x41100000      # 9.0: from 9 on, today's tilt_tanhf (exp path, then exactly +-1)
-TANH_SHIFT = 18                # 2^(23 - 18) = 32 segments per binade
-TANH_ROWS = (TANH_HI_BITS - TANH_LO_BITS) >> TANH_SHIFT
-SIGMOID_SCALE = 16.0           # segments of 1/16
-SIGMOID_HALF_ROWS = 255        # i = trunc(16 x) in [-255, 255], |x| < 16
-_FIT_POINTS = 20_001
-
-
-def _lawson_cubic(g, lo: float, hi: float, n: int = 200) -> np.ndarray:
-    k = np.arange(n)
-    t = np.concatenate([lo + (hi - lo) * (np.cos(np.pi * (k + 0.5) / n) + 1) / 2, [lo, hi]])
-    y = g(t)
-    a = np.vander(t, 4, increasing=True)
-    w = 1.0 / np.abs(y)
-    lw = np.ones_like(t)
-    best = None
-    for _ in range(40):
-        ww = w * np.sqrt(lw)
-        c = np.linalg.lstsq(a * ww[:, None], y * ww, rcond=None)[0]
-        e = np.abs(a @ c - y) * w
-        if best is None or e.max() < best[0]:
-            best = (e.max(), c)
-        lw = lw * (e + 1e-30 * e.max())
-        lw /= lw.sum()
-    return best[1]
-
-
-def horner_f32(c, t: np.ndarray) -> np.ndarray:
-    """c0 + t (c1 + t (c2 + t c3)) in float32, in the C's order (each operation rounds once)."""
-    c0, c1, c2, c3 = (np.float32(v) for v in c)
-    return ((c3 * t + c2) * t + c1) * t + c0
-
-
-def _bit_range(a: int, b: int, n: int) -> np.ndarray:
-    """n float bit patterns spread over [a, b) (all of them if there are fewer), both ends included."""
-    if b - a <= n:
-        return np.arange(a, b, dtype=np.uint64).astype(np.uint32)
-    return np.unique(np.linspace(a, b - 1, n).round().astype(np.uint64)).astype(np.uint32)
-
-
-def _nudge(c32: list, t: np.ndarray, ref: np.ndarray) -> list:
-    """Coordinate search over c0..c2 (+-1..3 ulp) for the lowest max ulp error on (t, ref)."""
-    best_err, best = float(ulp_error(horner_f32(c32, t), ref).max()), list(c32)
-    for _ in range(3):
-        improved = False
-        for j in (0, 1, 2):
-            for steps in (-3, -2, -1, 1, 2, 3):
-                cand = list(best)
-                v = cand[j]
-                for _ in range(abs(steps)):
-                    v = np.nextafter(v, np.float32(np.inf if steps > 0 else -np.inf))
-                cand[j] = v
-                e = float(ulp_error(horner_f32(cand, t), ref).max())
-                if e < best_err - 1e-9:
-                    best_err, best, improved = e, cand, True
-        if not improved:
-            break
-    return best
-
-
-def _tanh_segment(r: int):
-    """(t, reference) on 20,001 floats of tanh segment r (x >= 0), and its Lawson cubic in float32."""
-    start_bits = TANH_LO_BITS + (r << TANH_SHIFT)
-    start = float(np.uint32(start_bits).view(np.float32))
-    step = 2.0 ** (((start_bits >> 23) - 127) - 23)    # the value of one t unit in the segment
-    span = float(1 << TANH_SHIFT)
-    # fitted in u = t / 2^18 (well conditioned), then scaled exactly to t
-    c = _lawson_cubic(lambda u: np.tanh(start + u * span * step), 0.0, 1.0) / span ** np.arange(4)
-    u = _bit_range(start_bits, start_bits + (1 << TANH_SHIFT), _FIT_POINTS)
-    t = (u & np.uint32((1 << TANH_SHIFT) - 1)).astype(np.float32)
-    return t, np.tanh(u.view(np.float32).astype(np.float64)), [np.float32(v) for v in c]
-
-
-def tanh_table_rows(which=None) -> np.ndarray:
-    """(TANH_ROWS, 4) float32: the cubic of each segment in t = low mantissa bits (for x >= 0);
-    ``which``: fit only these rows (each row is fitted on its own; the others stay 0)."""
-    rows = np.zeros((TANH_ROWS, 4), dtype=np.float32)
-    for r in (range(TANH_ROWS) if which is None else which):
-        t, ref, c32 = _tanh_segment(r)
-        rows[r] = _nudge(c32, t, ref)
-    return rows
-
-
-def _sigmoid64(v):
-    return 1.0 / (1.0 + np.exp(-v))
-
-
-def _sigmoid_segment_x(i: int) -> np.ndarray:
-    """20,001 floats (40,002 for i = 0) of the sigmoid segment of row i + 255, in increasing order."""
-    parts = []
-    bits = lambda v: int(np.float32(v).view(np.uint32))
-    if i <= 0:    # x in (-(|i|+1)/16, -|i|/16]: bit patterns from -|i|/16 outwards, reversed
-        lo_bits = bits(-i / SIGMOID_SCALE) | 0x80000000
-        parts.append(_bit_range(lo_bits, bits((1 - i) / SIGMOID_SCALE) | 0x80000000, _FIT_POINTS)[::-1])
-    if i >= 0:    # x in [i/16, (i+1)/16)
-        parts.append(_bit_range(bits(i / SIGMOID_SCALE), bits((i + 1) / SIGMOID_SCALE), _FIT_POINTS))
-    return np.concatenate(parts).view(np.float32)
-
-
-def _sigmoid_t(x: np.ndarray) -> np.ndarray:
-    y = np.asarray(x, dtype=np.float32) * np.float32(SIGMOID_SCALE)
-    return y - y.astype(np.int32).astype(np.float32)
-
-
-def sigmoid_table_rows(which=None) -> np.ndarray:
-    """(2 * SIGMOID_HALF_ROWS + 1, 4) float32: row i + 255 is the cubic in t = 16 x - trunc(16 x);
-    ``which``: fit only these rows (each on its own; the others stay 0)."""
-    n = SIGMOID_HALF_ROWS
-    rows = np.zeros((2 * n + 1, 4), dtype=np.float32)
-    for i in (range(-n, n + 1) if which is None else [r - n for r in which]):
-        lo, hi = (-1.0 if i <= 0 else 0.0), (1.0 if i >= 0 else 0.0)
-        c = _lawson_cubic(lambda t: _sigmoid64((i + t) / SIGMOID_SCALE), lo, hi)
-        x = _sigmoid_segment_x(i)
-        rows[i + n] = _nudge([np.float32(v) for v in c], _sigmoid_t(x), _sigmoid64(x.astype(np.float64)))
-    return rows
-
-
-def _c_float(v) -> str:
-    s = f"{float(v):.9g}"
-    return (s if any(ch in s for ch in ".en") else s + ".0") + "f"
-
-
-def activation_tables_c(tanh_rows=None, sigmoid_rows=None) -> str:
-    """The C text of both tables, as pasted into tilt_math.c between its GENERATED markers."""
-    tanh_rows = tanh_table_rows() if tanh_rows is None else tanh_rows
-    sigmoid_rows = sigmoid_table_rows() if sigmoid_rows is None else sigmoid_rows
-    out = [f"const float tilt_tanh_rows_[TILT_TANH_ROWS_][2][4] = {{"]
-    out += [f"    TILT_TANH_ROW_({', '.join(_c_float(v) for v in row)})," for row in tanh_rows]
-    out += ["};", "", "const float tilt_sigmoid_rows_[2 * TILT_SIGMOID_HALF_ROWS_ + 1][4] = {"]
-    out += [f"    {{{', '.join(_c_float(v) for v in row)}}}," for row in sigmoid_rows]
-    out += ["};"]
-    return "\n".join(out) + "\n"
-
-
-def tables_in_source(text: str) -> tuple[np.ndarray, np.ndarray]:
-    """(tanh rows, sigmoid rows) parsed back from tilt_math.c."""
-    def floats(block: str) -> np.ndarray:
-        vals = re.findall(r"[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?f", block)
-        return np.array([np.float32(v[:-1]) for v in vals], dtype=np.float32).reshape(-1, 4)
-    t = text.split("tilt_tanh_rows_[TILT_TANH_ROWS_][2][4] = {", 1)[1].split("};", 1)[0]
-    s = text.split("tilt_sigmoid_rows_[2 * TILT_SIGMOID_HALF_ROWS_ + 1][4] = {", 1)[1].split("};", 1)[0]
-    return floats(t), floats(s)
+# The table kernels' coefficients, their fit and their recorded bounds: activation_tables (re-exported).
+from tiltctl.app.benchmarks.activation_tables import (  # noqa: E402,F401
+    SIGMOID_HALF_ROWS, SIGMOID_SCALE, TABLE_MAX_ULP, TABLE_RANGE_ULP, TANH_HALF_ROWS, TANH_ROWS, TANH_SCALE,
+    activation_tables_c, fma_f32, horner_f32, sigmoid_table_rows, tables_in_source,
+    tanh_table_rows, ulp_error)
 
 
 # ---- building ---------------------------------------------------------------------------------
@@ -397,13 +247,15 @@ def build_vector_lib(out_dir: Path) -> Path:
                                          include_dirs=[toolchain.FIRMWARE])
 
 
-def build_driver(out_dir: Path) -> Path:
+def build_driver(out_dir: Path, extra_flags=()) -> Path:
+    """The callgrind driver; ``extra_flags`` e.g. hil.build.host_fma_flags() (the table kernels' fmaf
+    is a libm call without -mfma)."""
     out_dir = Path(out_dir)
     src = out_dir / "tilt_math_driver.c"
     src.write_text(DRIVER_C % {"n_calls": N_CALLS, "inputs": _INPUTS_C})
     # -fno-builtin so gcc cannot fold or inline the glibc calls it is compared with.
     return toolchain.compile_host_exe([TILT_MATH_C, src], out_dir / "tilt_math_driver",
-                                      include_dirs=[toolchain.FIRMWARE], extra_flags=["-fno-builtin"])
+                                      include_dirs=[toolchain.FIRMWARE], extra_flags=["-fno-builtin", *extra_flags])
 
 
 class VectorLib:
@@ -444,21 +296,6 @@ class VectorLib:
 
 
 # ---- accuracy ---------------------------------------------------------------------------------
-
-def ulp_error(y: np.ndarray, ref: np.ndarray) -> np.ndarray:
-    """|y - ref| in units of ulp(ref) (binary32, subnormal ulp 2^-149). A reference beyond the
-    float range counts as exact when y is the correctly rounded infinity."""
-    ref = np.asarray(ref, dtype=np.float64)
-    yd = np.asarray(y, dtype=np.float64)
-    with np.errstate(over="ignore"):
-        ref32 = ref.astype(np.float32).astype(np.float64)
-    exp2 = np.frexp(ref)[1] - 1
-    ulp = np.ldexp(1.0, np.maximum(exp2, -126) - 23)
-    with np.errstate(invalid="ignore"):
-        err = np.abs(yd - ref) / ulp
-    err = np.where(np.isinf(ref32) & (yd == ref32), 0.0, err)
-    return np.where(np.isnan(err), np.inf, err)
-
 
 def _floats_near_multiples_of_pio2(limit: float) -> np.ndarray:
     """The floats nearest k*pi/2 (and their neighbours): the hardest cases for range reduction."""
