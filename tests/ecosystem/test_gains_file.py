@@ -21,9 +21,9 @@ def run_json(argv, capsys) -> dict:
 
 
 def test_the_file_format_round_trips_and_the_defaults_are_the_controllers():
-    g, w_max = gains_file.parse(json.loads(gains_file.dumps(Gains())))
+    g, w_max, slew = gains_file.parse(json.loads(gains_file.dumps(Gains())))
     assert g == Gains() and w_max is None
-    g, w_max = gains_file.parse({**TUNED, "w_max": 1100})
+    g, w_max, slew = gains_file.parse({**TUNED, "w_max": 1100})
     assert g.lam == tuple(float(v) for v in TUNED["lambda"]) and w_max == 1100.0
 
 
@@ -36,6 +36,8 @@ def test_the_file_format_round_trips_and_the_defaults_are_the_controllers():
     ({**TUNED, "w_max": 100}, "'w_max'"),                                  # cannot hold a hover
     ({**TUNED, "w_max": 5000}, "'w_max'"),                                 # beyond the rotor limit
     ({**TUNED, "lambda": [1.5, 1.5, 1.3, 22, 22, True]}, "'lambda'"),     # a JSON bool is not a number
+    ({**TUNED, "slew_dps": -150}, "'slew_dps'"),                           # a negative slew rate
+    ({**TUNED, "slew_dps": "fast"}, "'slew_dps'"),
 ])
 @pytest.mark.parametrize("command", ["simulate", "export"])
 def test_a_bad_gains_file_is_one_line_naming_the_field_and_exit_2(tmp_path, capsys, obj, field, command):
@@ -93,3 +95,19 @@ def test_changed_gains_fly_the_same_in_sil_as_in_simulate(tmp_path, capsys):
     print(f"[TT-MAE: SIL tuned {sil:.6g}, MIL tuned {mil:.6g}, MIL default {mil_default:.6g}]")
     assert abs(sil - mil) <= 0.01 * mil
     assert abs(mil_default - mil) > 0.05 * mil
+
+
+def test_the_slew_rate_of_the_file_is_flown_and_compiled_in(tmp_path, capsys):
+    """slew_dps: 0 is the paper's law; simulate flies it and export compiles it (manifest, spec hash)."""
+    g, w_max, slew = gains_file.parse({**TUNED, "slew_dps": 0})
+    assert slew == 0.0
+    f = tmp_path / "gains.json"
+    f.write_text(gains_file.dumps(Gains(), slew_dps=0))
+    default = run_json(["export", "--exact", "--out", str(tmp_path / "default"), "--json"], capsys)["manifest"]
+    paper = run_json(["export", "--exact", "--out", str(tmp_path / "paper"), "--gains", str(f), "--json"],
+                     capsys)["manifest"]
+    assert paper["gains_file"]["slew_dps"] == 0 and paper["spec_sha256"] != default["spec_sha256"]
+    assert json.dumps(paper).count('"slew_dps": 0') >= 2          # the spec's own record too, not only the file's
+    fly = ["simulate", "--duration", "1", "--no-progress", "--json"]
+    slewed, unlimited = run_json(fly, capsys), run_json(fly + ["--gains", str(f)], capsys)
+    assert slewed["tt_mae"] != unlimited["tt_mae"] and unlimited["gains_file"]["slew_dps"] == 0

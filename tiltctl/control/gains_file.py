@@ -3,13 +3,15 @@
     {"lambda": [1.5, 1.5, 1.3, 22, 22, 10],     per axis X, Y, Z, phi, theta, psi
      "K":      [2.2, 2.2, 5, 170, 170, 45],
      "sigma":  [50, 50, 30, 3, 3, 2],
-     "w_max":  1200}                            optional: the rotor-speed limit of the law (rad/s)
+     "w_max":  1200,                            optional: the rotor-speed limit of the law (rad/s)
+     "slew_dps": 150}                           optional: the servo slew rate the allocation knows (deg/s;
+                                                0 = the paper's law; default smc.SLEW_DPS)
 
 ``tiltctl simulate --gains FILE`` flies them at MIL and ``tiltctl export --gains FILE`` compiles them
 into the C (manifest.json records them and the file's hash; the banner's spec hash covers them), so
 what was tuned in simulation is what is exported. Every problem is reported with the field it is in:
 unknown or missing fields, a list that is not 6 numbers, a number that is not finite and positive,
-a w_max that cannot hold a hover or exceeds the vehicle's rotor limit.
+a w_max that cannot hold a hover or exceeds the vehicle's rotor limit, a slew rate that is negative.
 """
 from __future__ import annotations
 
@@ -19,12 +21,12 @@ import json
 import math
 from pathlib import Path
 
-from tiltctl.control.smc import Gains
+from tiltctl.control.smc import SLEW_DPS, Gains
 from tiltctl.vehicle.params import NOMINAL, VehicleParams
 
 AXES = ("X", "Y", "Z", "phi", "theta", "psi")
 FIELDS = {"lambda": "lam", "K": "K", "sigma": "sigma"}     # file field -> Gains attribute
-OPTIONAL = ("w_max",)
+OPTIONAL = ("w_max", "slew_dps")
 
 
 class GainsFileError(ValueError):
@@ -35,6 +37,7 @@ class GainsFileError(ValueError):
 class GainsFile:
     gains: Gains
     w_max: float | None          # None: the vehicle's own limit
+    slew_dps: float | None       # None: the allocation's default (smc.SLEW_DPS)
     sha256: str                  # of the file's bytes
     path: str
 
@@ -42,18 +45,24 @@ class GainsFile:
         """The vehicle parameters the controller is built with: ``base`` with this file's w_max."""
         return base if self.w_max is None else base.replace(w_max=self.w_max)
 
+    def slew(self) -> float:
+        """The servo slew rate (deg/s) the allocation is built with: this file's, or the default."""
+        return SLEW_DPS if self.slew_dps is None else self.slew_dps
+
     def record(self) -> dict:
         """What manifests and results record of it."""
         return {"path": self.path, "sha256": self.sha256, "lambda": list(self.gains.lam), "K": list(self.gains.K),
-                "sigma": list(self.gains.sigma), "w_max": self.w_max}
+                "sigma": list(self.gains.sigma), "w_max": self.w_max,
+                "slew_dps": self.slew()}
 
 
 def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
-def parse(obj, where: str = "gains file", params: VehicleParams = NOMINAL) -> tuple[Gains, float | None]:
-    """(Gains, w_max or None) from the decoded JSON; GainsFileError listing every problem."""
+def parse(obj, where: str = "gains file",
+          params: VehicleParams = NOMINAL) -> tuple[Gains, float | None, float | None]:
+    """(Gains, w_max or None, slew_dps or None) from the decoded JSON; GainsFileError listing every problem."""
     if not isinstance(obj, dict):
         raise GainsFileError(f"{where}: expected a JSON object with fields {', '.join(FIELDS)}, found "
                              f"{type(obj).__name__}")
@@ -83,9 +92,16 @@ def parse(obj, where: str = "gains file", params: VehicleParams = NOMINAL) -> tu
                             f"most the vehicle's limit ({params.w_max:g} rad/s), found {w_max:g}")
         else:
             w_max = float(w_max)
+    slew = obj.get("slew_dps")
+    if slew is not None:
+        if not (_is_number(slew) and math.isfinite(slew) and slew >= 0):
+            problems.append(f"field 'slew_dps': expected a servo slew rate >= 0 in deg/s (0: the paper's law), "
+                            f"found {json.dumps(slew)[:20]}")
+        else:
+            slew = float(slew)
     if problems:
         raise GainsFileError(f"{where}: " + "; ".join(problems))
-    return Gains(**values), w_max
+    return Gains(**values), w_max, slew
 
 
 def load(path, params: VehicleParams = NOMINAL) -> GainsFile:
@@ -103,13 +119,15 @@ def load(path, params: VehicleParams = NOMINAL) -> GainsFile:
         raise GainsFileError(f"{path}: not JSON: {exc.msg} at line {exc.lineno} column {exc.colno}") from None
     except RecursionError:
         raise GainsFileError(f"{path}: not a gains file (JSON nested too deeply)") from None
-    gains, w_max = parse(obj, str(path), params)
-    return GainsFile(gains, w_max, hashlib.sha256(data).hexdigest(), str(path))
+    gains, w_max, slew = parse(obj, str(path), params)
+    return GainsFile(gains, w_max, slew, hashlib.sha256(data).hexdigest(), str(path))
 
 
-def dumps(gains: Gains, w_max: float | None = None) -> str:
-    """A gains file's text for ``gains`` (and ``w_max``)."""
+def dumps(gains: Gains, w_max: float | None = None, slew_dps: float | None = None) -> str:
+    """A gains file's text for ``gains`` (and ``w_max``, ``slew_dps``)."""
     obj = {"lambda": list(gains.lam), "K": list(gains.K), "sigma": list(gains.sigma)}
     if w_max is not None:
         obj["w_max"] = w_max
+    if slew_dps is not None:
+        obj["slew_dps"] = slew_dps
     return json.dumps(obj, indent=1) + "\n"

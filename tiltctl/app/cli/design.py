@@ -28,9 +28,10 @@ def cmd_simulate(args) -> dict:
         ctrl = controllers.make(args.controller, net, model_dir)
     elif args.controller == "direct":
         raise CliError("--gains applies to --controller smc or neural-smc (a direct controller has no SMC gains)")
-    else:       # the gains and the law's w_max of the file, as `tiltctl export --gains` compiles them in
+    else:       # the file's gains, w_max and slew rate, as `tiltctl export --gains` compiles them in
         source = controllers.neural_source(model_dir) if args.controller == "neural-smc" else None
-        ctrl = controllers.SMC(source=source, gains=gains_file.gains, params=gains_file.params())
+        ctrl = controllers.SMC(source=source, gains=gains_file.gains, params=gains_file.params(),
+                               slew_dps=gains_file.slew())
     plant = None
     if args.plant == "learned":
         from tiltctl.learning.learned_plant import LearnedPlant
@@ -215,7 +216,7 @@ def register(sub) -> None:
     p.add_argument("--plant", choices=("true", "learned"), default="true",
                    help="true: the vehicle (truth); learned: integrate x_bar_ddot = a_hat + G_hat v of a trained PDP")
     p.add_argument("--plant-model", metavar="DIR", help="PDP model directory of --plant learned (default: --model)")
-    p.add_argument("--gains", metavar="FILE", help="SMC gains (and w_max) from a JSON file instead of the defaults "
+    p.add_argument("--gains", metavar="FILE", help="SMC gains (and w_max, slew_dps) from a JSON file instead of the defaults "
                    "(format: README, 'Gains files'); `tiltctl export --gains FILE` compiles the same into the C")
     add_flight_args(p, duration=100.0)
     p = add_command(sub, "collect", cmd_collect, "fly the exact-model SMC and log the PDP data set",
@@ -293,5 +294,5 @@ def register(sub) -> None:
                    help="beyond the nets' training envelope (model.json's per-input range, checked every step): "
                         "fly on and flag the step, status TILT_OUTSIDE_ENVELOPE (fly, default), or give "
                         "tilt_ctl_safe_output, status TILT_OUTSIDE_ENVELOPE_SAFE (safe)")
-    p.add_argument("--gains", metavar="FILE", help="compile these SMC gains (and w_max) in instead of the defaults "
+    p.add_argument("--gains", metavar="FILE", help="compile these SMC gains (and w_max, slew_dps) in instead of the defaults "
                    "(format: README, 'Gains files'); recorded in manifest.json and covered by the banners' spec hash")
