@@ -82,7 +82,7 @@ BOARDS := m4f m4f-rt m4f-semihost m7 f405 f405-qemu
 m4f_CPU   := $(CPU_M4F)
 m4f_DIR   := $(MPS2_DIR)
 m4f_LD    := $(MPS2_DIR)/mps2_an386.ld
-m4f_BASE  := $(MPS2_DIR)/startup.c $(MPS2_DIR)/uart_mps2.c $(HERE)/boards/semihost.c
+m4f_BASE  := $(MPS2_DIR)/startup.c $(MPS2_DIR)/uart_mps2.c $(HERE)/boards/cortex_m.c $(HERE)/boards/semihost.c
 m4f_HOOKS := $(MPS2_DIR)/board_mps2.c
 m4f_DEFS  :=
 m4f-rt_CPU   := $(CPU_M4F)
@@ -107,7 +107,7 @@ f405_CPU   := $(CPU_M4F)
 f405_DIR   := $(F405_DIR)
 f405_LD    := $(F405_DIR)/stm32f405.ld
 f405_BASE  := $(F405_DIR)/startup_stm32f405.c $(F405_DIR)/clock_stm32f405.c $(F405_DIR)/usart_stm32f405.c \
-              $(HERE)/boards/semihost.c
+              $(HERE)/boards/cortex_m.c $(HERE)/boards/semihost.c
 f405_HOOKS := $(F405_DIR)/board_stm32f405.c
 f405_DEFS  :=
 f405-qemu_CPU   := $(CPU_M4F)

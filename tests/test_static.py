@@ -42,7 +42,8 @@ def exact_gen_dir() -> Path:
 
 
 def _sources(gen: Path) -> list[Path]:
-    return (sorted(FW.glob("*.c")) + sorted((FW / "boards").glob("*/*.c")) + sorted((FW / "fuzz").glob("*.c"))
+    return (sorted(FW.glob("*.c")) + sorted((FW / "boards").glob("*.c")) + sorted((FW / "boards").glob("*/*.c"))
+            + sorted((FW / "fuzz").glob("*.c"))
             + sorted(gen.glob("*.c")))
 
 

@@ -43,7 +43,7 @@ def test_firmware_sources_clean_under_strict_warnings(tmp_path):
             run_compiler(["gcc", *flags, *incs, "-c", str(src), "-o", str(tmp_path / "x.o")])
         for src in (fw / "tilt_fw.c", fw / "boards" / "mps2-an386" / "board_mps2.c",
                     fw / "boards" / "mps2-an386" / "startup.c", fw / "boards" / "mps2-an386" / "uart_mps2.c",
-                    fw / "boards" / "semihost.c", FAKE / "tilt_ctl.c"):
+                    fw / "boards" / "cortex_m.c", fw / "boards" / "semihost.c", FAKE / "tilt_ctl.c"):
             run_compiler(["arm-none-eabi-gcc", *ARM, *flags, *incs, "-c", str(src), "-o", str(tmp_path / "y.o")])
 
 

@@ -41,11 +41,6 @@
 #define SYST_CVR          TILT_REG(0xE000E018u)
 #define NVIC_ISER0        TILT_REG(0xE000E100u)
 #define NVIC_ICPR0        TILT_REG(0xE000E280u)
-#define SCB_CPACR         TILT_REG(0xE000ED88u)
-#define SCB_CFSR          TILT_REG(0xE000ED28u)
-#define SCB_HFSR          TILT_REG(0xE000ED2Cu)
-#define SCB_MMFAR         TILT_REG(0xE000ED34u)
-#define SCB_BFAR          TILT_REG(0xE000ED38u)
 
 #define TILT_CLOCK_HZ     25000000u   /* SysTick CLKSOURCE=1 and the APB timers, virtual time */
 

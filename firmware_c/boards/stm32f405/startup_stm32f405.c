@@ -12,31 +12,25 @@
  * reports take that path only when tilt_f405_emulated is set; on silicon a fault is reported on the
  * UART and the core stops there (a flight controller's watchdog would reset it; none is armed here).
  *
- * Faults: the fault registers and the stacked PC on the UART (and semihosting when emulated), then
- * exit TILT_FAULT_EXIT. No libc start-up (-nostartfiles): nothing needs constructors.
+ * Faults (cortex_m.c's handlers): the fault registers and the stacked PC on the UART (and semihosting
+ * when emulated), then exit TILT_FAULT_EXIT.
  */
 #include <stdint.h>
 
+#include "cortex_m.h"
 #include "semihost.h"
 #include "stm32f405.h"
 
-#define TILT_FAULT_EXIT 70
-
-extern uint32_t _sidata, _sdata, _edata, _sbss, _ebss, _sccm_bss, _eccm_bss, _estack;
+extern uint32_t _sccm_bss, _eccm_bss, _estack;
 extern int main(void);
 
 tilt_f405_clock_t tilt_f405_clock;
 bool tilt_f405_emulated;
 
 void Reset_Handler(void);
-void Default_Handler(void);
-void HardFault_Handler(void);
-void SysTick_Handler(void) __attribute__((weak, alias("Default_Handler")));
-void tilt_fault_report(const uint32_t *frame, uint32_t kind);
+void SysTick_Handler(void);
 
 static bool cycle_counter_runs(void);
-static void put_str(const char *s);
-static void put_hex(const char *label, uint32_t v);
 static void stop(int code) __attribute__((noreturn));
 
 /* Intentional deviation (MISRA 11.1): the vector table mixes the stack address with handlers.
@@ -78,20 +72,9 @@ static bool cycle_counter_runs(void)
 
 void Reset_Handler(void)
 {
-    SCB_CPACR |= (0xFu << 20);
-    __asm__ volatile("dsb\n\tisb" ::: "memory");
-    /* volatile pointers: keep gcc from turning the loops into library calls before .data exists */
-    volatile uint32_t *src = &_sidata;
-    volatile uint32_t *dst = &_sdata;
-    while (dst < &_edata) {
-        *dst++ = *src++;
-    }
-    for (dst = &_sbss; dst < &_ebss; dst++) {
-        *dst = 0u;
-    }
-    for (dst = &_sccm_bss; dst < &_eccm_bss; dst++) {
-        *dst = 0u;
-    }
+    tilt_cm_enable_fpu();
+    tilt_cm_init_ram();
+    tilt_cm_zero_words(&_sccm_bss, &_eccm_bss);
     __asm__ volatile("cpsid i" ::: "memory");
     tilt_f405_emulated = !cycle_counter_runs();
     tilt_f405_clock_init(&tilt_f405_clock);
@@ -108,26 +91,18 @@ static void stop(const int code)
     }
 }
 
-__attribute__((naked)) void HardFault_Handler(void)
+/* SysTick: the board's millisecond tick on silicon, defined in board_stm32f405.c; a program without
+ * it reports the exception as any other (a branch: the stacked frame stays the exception's). */
+__attribute__((weak, naked)) void SysTick_Handler(void)
 {
-    __asm__ volatile(
-        "tst lr, #4\n\t"
-        "ite eq\n\t"
-        "mrseq r0, msp\n\t"
-        "mrsne r0, psp\n\t"
-        "mrs r1, ipsr\n\t"
-        "b tilt_fault_report\n\t");
+    __asm__ volatile("b Default_Handler\n\t");
 }
 
-__attribute__((naked)) void Default_Handler(void)
+void tilt_startup_fault_begin(void)
 {
-    __asm__ volatile(
-        "mrs r0, msp\n\t"
-        "mrs r1, ipsr\n\t"
-        "b tilt_fault_report\n\t");
 }
 
-static void put_str(const char *s)
+void tilt_startup_fault_puts(const char *s)
 {
     if (tilt_f405_emulated) {
         tilt_semihost_write0(s);
@@ -137,31 +112,7 @@ static void put_str(const char *s)
     }
 }
 
-static void put_hex(const char *const label, const uint32_t v)
+void tilt_startup_fault_stop(const int code)
 {
-    static const char digits[] = "0123456789abcdef";
-    char buf[12];
-    buf[0] = '0';
-    buf[1] = 'x';
-    for (int i = 0; i < 8; i++) {
-        buf[2 + i] = digits[(v >> (28 - 4 * i)) & 0xFu];
-    }
-    buf[10] = ' ';
-    buf[11] = '\0';
-    put_str(label);
-    put_str(buf);
-}
-
-void tilt_fault_report(const uint32_t *const frame, const uint32_t kind)
-{
-    put_str("\nFAULT exc=");
-    put_hex("", kind);
-    put_hex("cfsr=", SCB_CFSR);
-    put_hex("hfsr=", SCB_HFSR);
-    put_hex("mmfar=", SCB_MMFAR);
-    put_hex("bfar=", SCB_BFAR);
-    put_hex("pc=", frame[6]);
-    put_hex("lr=", frame[5]);
-    put_str("\n");
-    stop(TILT_FAULT_EXIT);
+    stop(code);
 }
