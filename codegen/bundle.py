@@ -211,8 +211,8 @@ def _model_unit(spec: ControllerSpec, spec_hash: str) -> dict[str, str]:
         C += [f"typedef char tilt_ctl_model_net_a_[({ua}_IN == {len(na.inputs)} && {ua}_OUT == {na.n_out}) ? 1 : -1];",
               f"typedef char tilt_ctl_model_net_g_[({ug}_IN == {len(ng.inputs)} && {ug}_OUT == {ng.n_out}) ? 1 : -1];", "",
               "static bool tilt_ctl_model_finite_(const float* const v, const int32_t n);",
-              *(["static bool tilt_ctl_model_in_box_(const float* const v, const float* const lo, const float* const hi,",
-                 "                                   const int32_t n);"] if spec.has_envelope else []), "",
+              *([f"static bool tilt_ctl_model_in_box_{n.key.lower()}_(const float* const v);" for n in (na, ng)]
+                if spec.has_envelope else []), "",
               *(_box_arrays(spec) if spec.has_envelope else []),
               "/* Without branches (half the cost of a short-circuit loop): the exponent field plus one",
               " * carries into bit 31 exactly when it is all ones (inf, NaN). */",
@@ -220,13 +220,7 @@ def _model_unit(spec: ControllerSpec, spec_hash: str) -> dict[str, str]:
               "    uint32_t carry = 0u;", "    for (int32_t i = 0; i < n; ++i) {",
               "        carry |= (tilt_float_to_bits(v[i]) & 0x7F800000u) + 0x00800000u;",
               "    }", "    return (carry & 0x80000000u) == 0u;", "}", "",
-              *(["/* Every input within [lo, hi] (a float32 comparison: the bounds are rounded outward, so every",
-                 " * training sample is inside). */",
-                 "static bool tilt_ctl_model_in_box_(const float* const v, const float* const lo, const float* const hi,",
-                 "                                   const int32_t n)", "{",
-                 "    bool in = true;", "    for (int32_t i = 0; i < n; ++i) {",
-                 "        in = in && (v[i] >= lo[i]) && (v[i] <= hi[i]);", "    }", "    return in;", "}", ""]
-                if spec.has_envelope else []),
+              *(_box_checks(spec) if spec.has_envelope else []),
               "void tilt_ctl_model_reset(tilt_ctl_model_state_t* const st)", "{",
               *([f"    {net_h[n.key]}_reset(&st->{n.key.lower()});" for n in stateful] or ["    (void)st;"]), "}", "",
               "/* The PDP networks (tiltctl/learning/nets.py): the a-net reads x[A_INPUTS] =",
@@ -241,8 +235,7 @@ def _model_unit(spec: ControllerSpec, spec_hash: str) -> dict[str, str]:
               *sincos, "    {",
               f"        const float a_in[{ua}_IN] = {{{', '.join(_c_input(na, k, paired) for k in range(len(na.inputs)))}}};",
               f"        const float g_in[{ug}_IN] = {{{', '.join(_c_input(ng, k, paired) for k in range(len(ng.inputs)))}}};",
-              *([f"        *inside = tilt_ctl_model_in_box_(a_in, tilt_ctl_model_a_lo, tilt_ctl_model_a_hi, {ua}_IN)",
-                 f"                  && tilt_ctl_model_in_box_(g_in, tilt_ctl_model_g_lo, tilt_ctl_model_g_hi, {ug}_IN);"]
+              *(["        *inside = tilt_ctl_model_in_box_a_(a_in) && tilt_ctl_model_in_box_g_(g_in);"]
                 if spec.has_envelope else ["        *inside = true;   /* no envelope recorded with the model */"]),
               call(na, "a_in", "a"), call(ng, "g_in", "g_rowmajor"), "    }",
               "    {   /* the transposition, G's finiteness checked on the way (as tilt_ctl_model_finite_) */",
@@ -252,7 +245,8 @@ def _model_unit(spec: ControllerSpec, spec_hash: str) -> dict[str, str]:
               "                carry |= (tilt_float_to_bits(v) & 0x7F800000u) + 0x00800000u;", "            }", "        }",
               "        return tilt_ctl_model_finite_(a, 6) && ((carry & 0x80000000u) == 0u);", "    }", "}", ""]
     h, c = "\n".join(H), "\n".join(C)
-    own = {"tilt_ctl_model_reset", "tilt_ctl_model_affine", "tilt_ctl_model_finite_", "tilt_ctl_model_in_box_",
+    own = {"tilt_ctl_model_reset", "tilt_ctl_model_affine", "tilt_ctl_model_finite_", "tilt_ctl_model_in_box_a_",
+           "tilt_ctl_model_in_box_g_",
            "tilt_model_affine", "tilt_sinf", "tilt_cosf", "tilt_sincosf",
            "tilt_isfinitef", "tilt_float_to_bits", "sizeof", *(f"tilt_nn_{n}_{s}" for n in NET_NAMES.values() for s in ("run", "step", "reset"))}
     smc_to_c.check_float32_clean(c, allowed_calls=smc_to_c.ALLOWED_CALLS | own)
@@ -260,6 +254,29 @@ def _model_unit(spec: ControllerSpec, spec_hash: str) -> dict[str, str]:
 
 
 FLT_MAX = float(np.finfo(np.float32).max)
+
+
+def _box_checks(spec: ControllerSpec) -> list[str]:
+    """Each net's box check, unrolled over its checked inputs (an unchecked one costs nothing) and
+    without a branch per input: the step pays it every time, inside or not (issue 14's budget)."""
+    out, seen = [], set()
+    for n in spec.nets:
+        k = n.key.lower()
+        tests = []
+        for i, b in enumerate(n.box):
+            # an input an earlier net already checked against the same bounds (phi, theta: both nets
+            # read them, trained on one split) is not tested again: the same boolean, once
+            same = (n.inputs[i], n.transforms[i] if n.transforms else "id", b[0], b[1])
+            if b[2] and same not in seen:
+                tests.append(f"    out |= (uint32_t)!(v[{i}] >= tilt_ctl_model_{k}_lo[{i}]) | "
+                             f"(uint32_t)!(v[{i}] <= tilt_ctl_model_{k}_hi[{i}]);")
+            if b[2]:
+                seen.add(same)
+        out += [f"/* Every checked input of the {n.key}-net within [lo, hi] (float32 comparisons; the bounds are",
+                " * rounded outward, so every training sample is inside; a NaN is outside). */",
+                f"static bool tilt_ctl_model_in_box_{k}_(const float* const v)", "{",
+                "    uint32_t out = 0u;", *tests, *(["    (void)v;"] if not tests else []), "    return out == 0u;", "}", ""]
+    return out
 
 
 def _box_arrays(spec: ControllerSpec) -> list[str]:

@@ -137,6 +137,34 @@ def test_flipped_bound_is_caught(tmp_path):
     assert not np.array_equal(st_c, st_py)
 
 
+@pytest.mark.parametrize("side", [0, 1])
+def test_a_state_on_the_bounds_is_inside_in_c_and_python(tmp_path, side):
+    """The box is closed: every checked input exactly at its float32 lower (upper) bound is inside for
+    the C and the Python alike; one ulp beyond, outside (the C's comparisons are >= and <=)."""
+    mdir = _model(tmp_path)
+    gen = tmp_path / "gen"
+    export.export(mdir, gen, measure=False)
+    env = envelope.Envelope(json.loads((mdir / "model.json").read_text())["envelope"])
+    x = np.zeros((1, 12))
+    for w, idx in (("a", nets.A_INPUTS), ("G", nets.G_INPUTS)):      # paper mode: each input a state
+        for k, i in enumerate(idx):
+            if env.checked[w][k]:
+                x[0, i] = env.bounds32[w][side][k]
+    beyond = x.copy()
+    beyond[0, 9] = np.nextafter(np.float32(x[0, 9]), np.float32(np.inf if side else -np.inf))
+    tr = trajectory.maneuver(3)
+    ctl = SilController(gen)
+    assert ctl.init(_traj(tr), DT) == 0
+    py = smc.SMC(source=controllers.neural_source(mdir))
+    ref = tr.evaluate(0.0)[None]
+    for state, out in ((x, False), (beyond, True)):
+        py.reset(1)
+        st, _, _, _ = ctl.step(0, state[0, :6].astype(np.float32), state[0, 6:].astype(np.float32))
+        _, s_py, _ = py.command(state, ref)
+        assert (st == smc.STATUS_OUTSIDE) == out and (int(s_py[0]) == smc.STATUS_OUTSIDE) == out, (st, s_py)
+        assert bool(env.outside(state)[0]) == out
+
+
 def test_manifest_records_the_box_and_its_hash(tmp_path):
     mdir = _model(tmp_path)
     spec = export.model_spec(mdir)[0]
