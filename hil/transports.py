@@ -108,6 +108,18 @@ def read_shared(fh) -> str:
     return os.pread(fd, os.fstat(fd).st_size, 0).decode(errors="replace")
 
 
+def send_all(sock: socket.socket, data: bytes, what: str) -> None:
+    """All of ``data`` on a socket kept non-blocking for reads: blocking just for the send, so a full
+    buffer waits instead of raising; TransportError naming ``what`` on failure."""
+    try:
+        sock.setblocking(True)
+        sock.sendall(data)
+    except OSError as e:
+        raise TransportError(f"{what} write failed: {e}") from e
+    finally:
+        sock.setblocking(False)
+
+
 class Transport:
     """Base class: a byte link. Subclasses implement _write/_read/_close."""
 
@@ -244,13 +256,7 @@ class SocketTransport(Transport):
         self._sock.setblocking(False)
 
     def write(self, data: bytes) -> None:
-        try:
-            self._sock.setblocking(True)
-            self._sock.sendall(data)
-        except OSError as e:
-            raise TransportError(f"socket write failed: {e}") from e
-        finally:
-            self._sock.setblocking(False)
+        send_all(self._sock, data, "socket")
 
     def read(self, timeout: float) -> bytes:
         r, _, _ = select.select([self._sock], [], [], max(0.0, timeout))
@@ -346,13 +352,7 @@ class QemuTransport(Transport):
         return read_shared(self._log)
 
     def write(self, data: bytes) -> None:
-        try:
-            self._sock.setblocking(True)
-            self._sock.sendall(data)
-        except OSError as e:
-            raise TransportError(f"QEMU socket write failed: {e}") from e
-        finally:
-            self._sock.setblocking(False)
+        send_all(self._sock, data, "QEMU socket")
 
     def _recv(self, timeout: float) -> bytes | None:
         """What the socket holds now: bytes, b"" once QEMU has gone (after a short pause, so callers
