@@ -45,15 +45,12 @@ TABLE_MAX_ULP = {"tilt_tanhf_table": 1.3798, "tilt_sigmoidf_table": 2.4808}
 TABLE_RANGE_ULP = {"tilt_tanhf_table": 1.3798, "tilt_sigmoidf_table": 1.0694}
 
 
-def _lawson_cubic(g, lo: float, hi: float, n: int = 200) -> np.ndarray:
-    k = np.arange(n)
-    t = np.concatenate([lo + (hi - lo) * (np.cos(np.pi * (k + 0.5) / n) + 1) / 2, [lo, hi]])
-    y = g(t)
-    a = np.vander(t, 4, increasing=True)
+def _lawson(a: np.ndarray, y: np.ndarray, iterations: int = 40) -> np.ndarray:
+    """Coefficients c of a @ c ~ y with the least max relative error: Lawson's iteratively reweighted
+    least squares, the best of ``iterations`` rounds."""
     w = 1.0 / np.abs(y)
-    lw = np.ones_like(t)
-    best = None
-    for _ in range(40):
+    lw, best = np.ones_like(y), None
+    for _ in range(iterations):
         ww = w * np.sqrt(lw)
         c = np.linalg.lstsq(a * ww[:, None], y * ww, rcond=None)[0]
         e = np.abs(a @ c - y) * w
@@ -62,6 +59,13 @@ def _lawson_cubic(g, lo: float, hi: float, n: int = 200) -> np.ndarray:
         lw = lw * (e + 1e-30 * e.max())
         lw /= lw.sum()
     return best[1]
+
+
+def _lawson_cubic(g, lo: float, hi: float, n: int = 200) -> np.ndarray:
+    k = np.arange(n)
+    t = np.concatenate([lo + (hi - lo) * (np.cos(np.pi * (k + 0.5) / n) + 1) / 2, [lo, hi]])
+    y = g(t)
+    return _lawson(np.vander(t, 4, increasing=True), y)
 
 
 def fma_f32(a, b, c) -> np.ndarray:
@@ -142,18 +146,7 @@ def _tanh_odd_row() -> list:
     u = (np.cos(np.pi * (k + 0.5) / 200) + 1) / 2            # t^2 nodes in (0, 1)
     t = np.sqrt(u)
     g = np.tanh(t / TANH_SCALE) / t                            # ~ c1 + c3 t^2, relative weight 1/g
-    a = np.stack([np.ones_like(u), u], axis=1)
-    w = 1.0 / np.abs(g)
-    lw, best = np.ones_like(u), None
-    for _ in range(40):
-        ww = w * np.sqrt(lw)
-        c = np.linalg.lstsq(a * ww[:, None], g * ww, rcond=None)[0]
-        e = np.abs(a @ c - g) * w
-        if best is None or e.max() < best[0]:
-            best = (e.max(), c)
-        lw = lw * (e + 1e-30 * e.max())
-        lw /= lw.sum()
-    c1, c3 = best[1]
+    c1, c3 = _lawson(np.stack([np.ones_like(u), u], axis=1), g)
     x = np.concatenate([_bit_range(int(np.float32(2.0 ** -40).view(np.uint32)),
                                    int(np.float32(1 / TANH_SCALE).view(np.uint32)), _FIT_POINTS)]).view(np.float32)
     c32 = [np.float32(-0.0), np.float32(c1), np.float32(0.0), np.float32(c3)]
