@@ -40,13 +40,19 @@ def law_dir(tmp_path_factory):
     return _write(smc_to_c.generate_law(), tmp_path_factory.mktemp("law"))
 
 
-def _law_lib(d):
-    so = toolchain.compile_host_shared([d / "tilt_smc_law.c", toolchain.FIRMWARE / "tilt_math.c"],
-                                       d / "liblaw.so", include_dirs=[d, toolchain.FIRMWARE])
+def _c_library(d, name: str, n_args: int):
+    """The generated ``name``.c in ``d`` with tilt_math.c as a host library, its function ``name``
+    declared as taking ``n_args`` float pointers."""
+    so = toolchain.compile_host_shared([d / f"{name}.c", toolchain.FIRMWARE / "tilt_math.c"],
+                                       d / f"lib{name}.so", include_dirs=[d, toolchain.FIRMWARE])
     lib = ctypes.CDLL(str(so))
-    lib.tilt_smc_law.argtypes = [FP] * 13
-    lib.tilt_smc_law.restype = None
+    getattr(lib, name).argtypes = [FP] * n_args
+    getattr(lib, name).restype = None
     return lib
+
+
+def _law_lib(d):
+    return _c_library(d, "tilt_smc_law", 13)
 
 
 @pytest.fixture(scope="module")
@@ -400,12 +406,7 @@ def test_law_instruction_count_reported(law_dir, tmp_path, capsys):
 # ---- common subexpressions: the same bits, fewer operations ---------------------------------------
 
 def _affine_lib(d):
-    so = toolchain.compile_host_shared([d / "tilt_model_affine.c", toolchain.FIRMWARE / "tilt_math.c"],
-                                       d / "libaffine.so", include_dirs=[d, toolchain.FIRMWARE])
-    lib = ctypes.CDLL(str(so))
-    lib.tilt_model_affine.argtypes = [FP] * 3
-    lib.tilt_model_affine.restype = None
-    return lib
+    return _c_library(d, "tilt_model_affine", 3)
 
 
 def _without_cse(monkeypatch, generate, which):
