@@ -8,14 +8,18 @@
 #              while the core waits; boards/mps2-an386/board_mps2.c)
 #   m4f-rt     the same with the wall-clock board clock (for -icount sleep=on: failsafe tests, the
 #              real-time HIL mode)
-#   m4f-semihost  the m4f build with the emulator-only link: two host FIFOs through semihosting
-#              SYS_READ/SYS_WRITE, a frame per trap instead of QEMU's UART model's byte per main-loop
-#              pass (the lockstep speed; hil/transports.py QemuSemihostTransport). Same step code.
+#   m4f-semihost  the m4f build with the emulator-only link (TILT_LINK_SEMIHOST=1,
+#              boards/semihost_link.c): two host FIFOs through semihosting SYS_READ/SYS_WRITE, a
+#              frame per trap instead of QEMU's UART model's byte per main-loop pass (the lockstep
+#              speed; hil/transports.py QemuSemihostTransport). Same step code.
 #   m7         Cortex-M7 (FPv5, -mfpu=fpv5-d16) on QEMU mps2-an500: the an386's memory map and UARTs
 #              (QEMU hw/arm/mps2.c), so the same board code, built for the M7
+#   m7-semihost   the m7 build with the emulator-only link (as m4f-semihost)
 #   f405       STM32F405 (boards/stm32f405/): the image a user flashes (CCM at 0x10000000)
 #   f405-qemu  the same sources linked for QEMU's netduinoplus2 (no CCM there: the CCM region at
 #              0x20020000, inside the 192 KiB QEMU maps; stm32f405_qemu.ld)
+#   f405-semihost the f405-qemu build with the emulator-only link (as m4f-semihost; never flashed:
+#              a semihosting call without a debugger faults on silicon)
 #
 # GEN_DIR   folder with the exported controller (tilt_ctl_model.h and the .c files to compile)
 # BUILD_DIR output folder (default ../build/fw); the MAVLink C headers are generated into
@@ -76,9 +80,12 @@ F405_DIR   := $(HERE)/boards/stm32f405
 ARM_COMMON := -O2 $(M4F_EXTRA) -ffunction-sections -fdata-sections $(DETERMIN) $(WARN) -fstack-usage \
               -fcallgraph-info=su -I$(HERE)/boards -MMD -MP
 
-BOARDS := m4f m4f-rt m4f-semihost m7 f405 f405-qemu
+BOARDS := m4f m4f-rt m4f-semihost m7 m7-semihost f405 f405-qemu f405-semihost
 # Per board: CPU flags, board folder, linker script, start-up sources (the firmware's and every
-# bare-metal program's), the board's hooks file, extra flags.
+# bare-metal program's), the board's hooks file(s), extra flags. A *-semihost build is its board's
+# lockstep build with the emulator-only byte hooks (SEMIHOST_LINK) in place of the UART's.
+SEMIHOST_LINK := $(HERE)/boards/semihost_link.c
+SEMIHOST_DEFS := -DTILT_LINK_SEMIHOST=1
 m4f_CPU   := $(CPU_M4F)
 m4f_DIR   := $(MPS2_DIR)
 m4f_LD    := $(MPS2_DIR)/mps2_an386.ld
@@ -95,14 +102,20 @@ m4f-semihost_CPU   := $(CPU_M4F)
 m4f-semihost_DIR   := $(MPS2_DIR)
 m4f-semihost_LD    := $(m4f_LD)
 m4f-semihost_BASE  := $(m4f_BASE)
-m4f-semihost_HOOKS := $(m4f_HOOKS)
-m4f-semihost_DEFS  := -DTILT_MPS2_LINK_SEMIHOST=1
+m4f-semihost_HOOKS := $(m4f_HOOKS) $(SEMIHOST_LINK)
+m4f-semihost_DEFS  := $(SEMIHOST_DEFS)
 m7_CPU   := $(CPU_M7)
 m7_DIR   := $(MPS2_DIR)
 m7_LD    := $(m4f_LD)
 m7_BASE  := $(m4f_BASE)
 m7_HOOKS := $(m4f_HOOKS)
 m7_DEFS  :=
+m7-semihost_CPU   := $(CPU_M7)
+m7-semihost_DIR   := $(MPS2_DIR)
+m7-semihost_LD    := $(m4f_LD)
+m7-semihost_BASE  := $(m4f_BASE)
+m7-semihost_HOOKS := $(m4f_HOOKS) $(SEMIHOST_LINK)
+m7-semihost_DEFS  := $(SEMIHOST_DEFS)
 f405_CPU   := $(CPU_M4F)
 f405_DIR   := $(F405_DIR)
 f405_LD    := $(F405_DIR)/stm32f405.ld
@@ -116,6 +129,12 @@ f405-qemu_LD    := $(F405_DIR)/stm32f405_qemu.ld
 f405-qemu_BASE  := $(f405_BASE)
 f405-qemu_HOOKS := $(f405_HOOKS)
 f405-qemu_DEFS  :=
+f405-semihost_CPU   := $(CPU_M4F)
+f405-semihost_DIR   := $(F405_DIR)
+f405-semihost_LD    := $(f405-qemu_LD)
+f405-semihost_BASE  := $(f405_BASE)
+f405-semihost_HOOKS := $(f405_HOOKS) $(SEMIHOST_LINK)
+f405-semihost_DEFS  := $(SEMIHOST_DEFS)
 
 board_cflags  = $($(1)_CPU) $(ARM_COMMON) $($(1)_DEFS) $(INCLUDES) -I$($(1)_DIR)
 board_ldflags = $($(1)_CPU) -nostartfiles -specs=nano.specs -specs=nosys.specs -Wl,--gc-sections \

@@ -3,9 +3,10 @@
     build_firmware("host", gen_dir)  -> build/fw/<key>/host/tiltfw-host
     build_firmware("m4f", gen_dir)   -> build/fw/<key>/m4f/tiltfw.elf (and .bin, .hex beside it)
 
-Bare-metal builds (firmware_c/Makefile's BOARDS): m4f, m4f-rt, m4f-semihost (QEMU mps2-an386), m7 (mps2-an500),
-f405 (the STM32F405 flash image), f405-qemu (the same for QEMU's netduinoplus2); hil/boards.py maps
-the tiltctl target names onto them.
+Bare-metal builds (firmware_c/Makefile's BOARDS): m4f, m4f-rt (QEMU mps2-an386), m7 (mps2-an500),
+f405 (the STM32F405 flash image), f405-qemu (the same for QEMU's netduinoplus2), and each QEMU
+board's lockstep build with the emulator-only semihosting link: m4f-semihost, m7-semihost,
+f405-semihost; hil/boards.py maps the tiltctl target names onto them.
 
 <key> hashes the controller folder's path and the names of its C files, so each GEN_DIR gets its
 own build tree, and a re-export that adds or drops a source gets a fresh one (make's dependency
@@ -28,7 +29,7 @@ from pathlib import Path
 from hil.errors import TargetError
 from tiltctl.common.paths import FIRMWARE, build_path
 
-ARM_BUILDS = ("m4f", "m4f-rt", "m4f-semihost", "m7", "f405", "f405-qemu")
+ARM_BUILDS = ("m4f", "m4f-rt", "m4f-semihost", "m7", "m7-semihost", "f405", "f405-qemu", "f405-semihost")
 ARM_TOOLS = ["make", "arm-none-eabi-gcc", "arm-none-eabi-objcopy"]
 TOOLS = {"host": ["make", "gcc"], **{b: ARM_TOOLS for b in ARM_BUILDS}}
 OUTPUT = {"host": Path("host") / "tiltfw-host", **{b: Path(b) / "tiltfw.elf" for b in ARM_BUILDS}}

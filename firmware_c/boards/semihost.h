@@ -1,7 +1,8 @@
 /*
  * semihost.h — Arm semihosting for the emulated boards (QEMU with -semihosting-config enable=on):
- * text to QEMU's stderr, host files (the emulator-only link of board_mps2.c) and an exit with a status. Board-independent (Cortex-M bkpt 0xab). Without
- * semihosting enabled a bkpt halts the core: only the emulated builds use these.
+ * text to QEMU's stderr, host files (the emulator-only link, semihost_link.c) and an exit with a
+ * status. Board-independent (Cortex-M bkpt 0xab). Without semihosting enabled a bkpt halts the
+ * core: only the emulated builds use these.
  */
 #ifndef TILT_SEMIHOST_H_INCLUDED
 #define TILT_SEMIHOST_H_INCLUDED

@@ -28,33 +28,25 @@
  *   read timeout. With sleep=on idle virtual time follows the host's clock, so the 50 ms failsafe
  *   and the heartbeats behave as on a real board. Step costs are the same instruction counts.
  *
- * Two byte paths (make target m4f / m4f-semihost):
+ * Two byte paths (make target m4f / m4f-semihost, m7 / m7-semihost):
  *
- * TILT_MPS2_LINK_SEMIHOST=0 (m4f): the link is UART0, as on a real board.
+ * TILT_LINK_SEMIHOST=0 (m4f, m7): the link is UART0, as on a real board.
  *
- * TILT_MPS2_LINK_SEMIHOST=1 (m4f-semihost, emulator only, lockstep clock only): the link is two
- *   host FIFOs in QEMU's working directory, "tilt-link.in" and "tilt-link.out", read and written
- *   with semihosting SYS_READ / SYS_WRITE: a whole frame per trap, where QEMU's CMSDK UART model
- *   takes one received byte per main-loop pass (20-30 us a byte measured, most of a lockstep step; see
- *   hil/transports.py QemuSemihostTransport). The parser, the protocol and the step are the same code;
- *   only where the bytes come from differs. SYS_READ blocks in the host until bytes come, with no
- *   timeout: as in the UART lockstep build, the board clock stands still while waiting, so the
- *   failsafe cannot fire; the end of the host's FIFO (the harness closed it) is TILT_BOARD_EOF, and
- *   the firmware exits 0, as the host board does at the end of its input.
+ * TILT_LINK_SEMIHOST=1 (m4f-semihost, m7-semihost, emulator only, lockstep clock only): the link is
+ *   two host FIFOs through semihosting, a frame per trap (../semihost_link.h, which defines the byte
+ *   hooks then); the parser, the protocol and the step are the same code.
  */
 #include "tilt_board.h"
 #include "tilt_ctl.h"
 #include "tilt_fw.h"
 #include "mps2.h"
 #include "semihost.h"
+#include "semihost_link.h"
 
 #ifndef TILT_MPS2_REALTIME
 #define TILT_MPS2_REALTIME 0
 #endif
-#ifndef TILT_MPS2_LINK_SEMIHOST
-#define TILT_MPS2_LINK_SEMIHOST 0
-#endif
-#if TILT_MPS2_LINK_SEMIHOST && TILT_MPS2_REALTIME
+#if TILT_LINK_SEMIHOST && TILT_MPS2_REALTIME
 #error "the semihosting link has no read timeout: it is for the lockstep clock only"
 #endif
 
@@ -67,28 +59,7 @@ static uint32_t s_millis;
 static void clock_init(void);
 static void clock_add_ticks(uint32_t ticks);
 
-#if TILT_MPS2_LINK_SEMIHOST
-static int32_t s_link_in = -1;
-static int32_t s_link_out = -1;
-
-/* Open the host's two FIFOs (the harness created them and holds both open, so neither open blocks). */
-static void link_open(void)
-{
-    s_link_in = tilt_semihost_open("tilt-link.in", 0u);   /* "r" */
-    s_link_out = tilt_semihost_open("tilt-link.out", 4u); /* "w" */
-    if (s_link_in < 0 || s_link_out < 0) {
-        tilt_semihost_write0("tilt: cannot open the semihosting link tilt-link.in/.out\n");
-        tilt_semihost_exit(3);
-    }
-}
-
-void tilt_uart_write(const uint8_t *const buf, const size_t len)
-{
-    if (tilt_semihost_write(s_link_out, buf, (uint32_t)len) != 0u) {
-        tilt_semihost_exit(3); /* the host closed the link: as the host board's write error */
-    }
-}
-#else
+#if !TILT_LINK_SEMIHOST
 void tilt_uart_write(const uint8_t *const buf, const size_t len)
 {
     for (size_t i = 0u; i < len; i++) {
@@ -141,18 +112,7 @@ uint32_t tilt_board_millis(void)
     return s_millis;
 }
 
-#if TILT_MPS2_LINK_SEMIHOST
-int32_t tilt_board_read(uint8_t *const buf, const size_t cap, const uint32_t timeout_ms)
-{
-    (void)timeout_ms; /* SYS_READ waits until bytes come (see the header comment) */
-    const uint32_t want = (uint32_t)cap;
-    const uint32_t left = tilt_semihost_read(s_link_in, buf, want);
-    if (left >= want) {
-        return TILT_BOARD_EOF; /* end of file (or an error, which QEMU reports as -1) */
-    }
-    return (int32_t)(want - left);
-}
-#else
+#if !TILT_LINK_SEMIHOST
 int32_t tilt_board_read(uint8_t *const buf, const size_t cap, const uint32_t timeout_ms)
 {
     (void)cap;
@@ -295,8 +255,8 @@ int main(void)
     static tilt_fw_t fw;
     tilt_mps2_uart_init();
     clock_init();
-#if TILT_MPS2_LINK_SEMIHOST
-    link_open();
+#if TILT_LINK_SEMIHOST
+    tilt_semihost_link_open();
 #endif
 #if defined(TILT_MPS2_FAULT_TEST)
     /* test builds only (tests/hil/test_qemu.py): an undefined instruction must reach the fault

@@ -18,6 +18,10 @@
  *   - RX: WFI, woken by the USART1 interrupt (enabled in the USART and the NVIC, masked by PRIMASK);
  *     waits for a byte whatever the timeout, as the lockstep HIL needs.
  *
+ * Byte path: USART1 (make f405, f405-qemu), or, in the emulator-only lockstep build f405-semihost
+ * (TILT_LINK_SEMIHOST=1, linked for QEMU as f405-qemu), two host FIFOs through semihosting, a frame
+ * per trap (../semihost_link.h, which defines the byte hooks then); the step code is the same.
+ *
  * Memory: the controller state and the link's state live in the CCM (zero-wait, CPU only; this
  * firmware uses no DMA), with the stack; .data and the rest of .bss in SRAM (stm32f405.ld).
  * Boot report: two MAVLink STATUSTEXT messages before the first HEARTBEAT, the clock set-up's
@@ -27,6 +31,7 @@
 #include "tilt_ctl.h"
 #include "tilt_fw.h"
 #include "semihost.h"
+#include "semihost_link.h"
 #include "stm32f405.h"
 
 #define TILT_CCM __attribute__((section(".bss.tilt_ccm")))
@@ -46,18 +51,21 @@ void SysTick_Handler(void)
     s_tick_ms++;
 }
 
+#if !TILT_LINK_SEMIHOST
 void tilt_uart_write(const uint8_t *const buf, const size_t len)
 {
     for (size_t i = 0u; i < len; i++) {
         tilt_f405_usart_putc(buf[i]);
     }
 }
+#endif
 
 uint32_t tilt_board_millis(void)
 {
     return tilt_f405_emulated ? s_emu_ms : s_tick_ms;
 }
 
+#if !TILT_LINK_SEMIHOST
 int32_t tilt_board_read(uint8_t *const buf, const size_t cap, const uint32_t timeout_ms)
 {
     (void)cap;
@@ -84,6 +92,7 @@ int32_t tilt_board_read(uint8_t *const buf, const size_t cap, const uint32_t tim
         __asm__ volatile("wfi" ::: "memory");
     }
 }
+#endif
 
 uint32_t tilt_board_cycles(void)
 {
@@ -207,6 +216,9 @@ int main(void)
     /* test builds only (tests/hil/test_boards.py): an undefined instruction must reach the fault
      * handler, which reports and exits non-zero */
     __asm__ volatile("udf #0");
+#endif
+#if TILT_LINK_SEMIHOST
+    tilt_semihost_link_open();
 #endif
     report_boot(); /* before the loop's HEARTBEAT: the host takes any message, waits for that one */
     return tilt_fw_run(&fw, &ctl);
