@@ -17,11 +17,12 @@ QEMU, the image a user flashes, the QEMU machine and CPU, and the budget file.
 ``-icount ...,sleep=on`` (None: the board has none; see hil/realtime.py).
 
 ``semihost_build`` is the board's lockstep firmware with the emulator-only byte path (two host
-FIFOs through semihosting, a frame per trap; hil/transports.py QemuSemihostTransport) instead of its
-UART (None: the board has none). The lockstep runs on it by default (``LINKS``: ``--link uart``
-takes the UART): QEMU's UART models move one received byte per main-loop pass, about 1.3 ms of a
-1.7 ms step. The step's code and counted instructions are the same on both paths
-(tests/hil/test_qemu.py).
+FIFOs through semihosting, a frame per trap; firmware_c/boards/semihost_link.c, hil/transports.py
+QemuSemihostTransport) instead of its UART (None: the board has none). Every QEMU board has one
+(m4f-semihost, m7-semihost, f405-semihost: the f405's linked for QEMU as f405-qemu), and its
+lockstep runs on it by default (``LINKS``: ``--link uart`` takes the UART build, ``qemu_build``):
+QEMU's UART models move one received byte per main-loop pass, about 1.3 ms of a 1.7 ms step. The
+step's code and counted instructions are the same on both paths (tests/hil/test_semihost_link.py).
 """
 from __future__ import annotations
 
@@ -55,7 +56,7 @@ BOARDS = {
     "m4f": Board("m4f", "m4f", "m4f", "mps2-an386", "cortex-m4", BUDGETS / "m4f.json", rt_build="m4f-rt",
                  semihost_build="m4f-semihost", description="Cortex-M4F, QEMU mps2-an386"),
     "m7": Board("m7", "m7", "m7", "mps2-an500", "cortex-m7", BUDGETS / "m7.json",
-                description="Cortex-M7 (FPv5), QEMU mps2-an500"),
+                semihost_build="m7-semihost", description="Cortex-M7 (FPv5), QEMU mps2-an500"),
     "f405": Board("f405", "f405-qemu", "f405", "netduinoplus2", "cortex-m4", BUDGETS / "f405.json",
-                  description="STM32F405 (Cortex-M4F), QEMU netduinoplus2"),
+                  semihost_build="f405-semihost", description="STM32F405 (Cortex-M4F), QEMU netduinoplus2"),
 }

@@ -22,8 +22,9 @@ deadline misses, replies lost, latency percentiles and histogram, and, with a po
 budget per period.
 
 link is the byte path. A QEMU board ("semihost" or "uart"; default: the board's first,
-hil/boards.py): the m4f runs its semihosting-link build (m4f-semihost: a frame per trap through two
-host FIFOs, the same step code) unless link="uart"; the real-time mode always runs on the UART. The
+hil/boards.py): every board runs its semihosting-link build (m4f-semihost, m7-semihost, f405-semihost:
+a frame per trap through two host FIFOs, the same step code) unless link="uart"; the real-time mode
+always runs on the UART. The
 host firmware: "pty" (default) or "socket" (a Unix socket pair: no kernel worker between the two
 processes, hil.transports.SocketTransport). The result's ``link`` names it (None for sil, serial).
 

@@ -288,11 +288,12 @@ QEMU = "qemu-system-arm"
 
 
 class QemuTransport(Transport):
-    """QEMU mps2-an386 (Cortex-M4F) running `elf`, UART0 connected to a TCP socket we listen on.
+    """QEMU (``machine``, ``cpu``: a board of hil/boards.py, mps2-an386 by default) running `elf`, its
+    first UART (mps2: UART0, netduinoplus2: USART1) connected to a TCP socket we listen on.
 
     Python listens first and QEMU connects (``-serial tcp:127.0.0.1:PORT,nodelay=on``), so nothing
-    the firmware sends at boot is lost. ``-icount shift=7,align=off,sleep=off`` makes SysTick count
-    exactly 3.2 ticks per instruction; semihosting is on so the firmware can exit with a status.
+    the firmware sends at boot is lost. ``-icount shift=7,align=off,sleep=off`` makes one instruction
+    128 ns of virtual time (mps2's SysTick: exactly 3.2 ticks); semihosting is on so the firmware can exit with a status.
 
     Reads busy-wait for up to ``spin_s`` before they block in select: QEMU hands input to the guest
     one byte per main-loop iteration, and it iterates faster while the host CPU is kept busy
@@ -397,7 +398,8 @@ class QemuTransport(Transport):
 
 
 class QemuSemihostTransport(Transport):
-    """QEMU running a board's semihosting-link build (``m4f-semihost``): the link is two FIFOs in
+    """QEMU (``machine``, ``cpu``: a board of hil/boards.py, mps2-an386 by default) running the board's
+    semihosting-link build (m4f-semihost, m7-semihost, f405-semihost): the link is two FIFOs in
     QEMU's working directory (a fresh temporary one), ``tilt-link.in`` (host -> guest) and
     ``tilt-link.out`` (guest -> host), which the guest reads and writes with semihosting SYS_READ /
     SYS_WRITE: a whole frame per trap. An emulator-only byte path: QEMU's UART models take one
