@@ -77,8 +77,9 @@ def assert_all_agree(runs: dict, n_steps: int) -> None:
     for a, b in itertools.combinations(LEVELS, 2):
         cmp = compare_runs(runs[a]["result"], runs[b]["result"])
         assert cmp["bit_exact"], (a, b, cmp["first"])
-    for level in ("m4f", "m7", "f405"):   # the step cost in QEMU's exact unit
+    for level in ("m4f", "m7", "f405"):   # the step cost in QEMU's exact unit, on the default link
         assert runs[level]["cost_unit"] == 1 and runs[level]["step_instructions_max"] > 0, level
+        assert runs[level]["link"] == "semihost", (level, runs[level]["link"])
     # the same control code on the two Cortex-M4F boards: their per-step counts differ by one
     # constant (the boards' own code around the measured step), never from step to step
     d = runs["f405"]["result"].cost.astype(np.int64) - runs["m4f"]["result"].cost.astype(np.int64)
@@ -213,19 +214,23 @@ def hil_cli(argv, capsys, monkeypatch, firmware_gen=None):
     return code, (json.loads(lines[-1]) if code in (0, 1) and lines else None), err
 
 
+@pytest.mark.parametrize("link", ["semihost", "uart"])
 @pytest.mark.parametrize("target", ["m7", "f405"])
-def test_board_exit_statuses(exact_gen, target, tmp_path, capsys, monkeypatch):
+def test_board_exit_statuses(exact_gen, target, link, tmp_path, capsys, monkeypatch):
+    """On each byte path (the default, semihost, and --link uart): 0 bit-exact, 1 a mismatch, 3 a
+    firmware that traps, 2 a bad controller folder."""
     from test_verdicts import always_saturated, at_call, variant
-    code, r, _ = hil_cli(["--target", target, "--gen", str(exact_gen)], capsys, monkeypatch)
-    assert (code, r["bit_exact"], r["target"]) == (0, True, target)
+    args = ["--target", target, "--gen", str(exact_gen)] + ([] if link == "semihost" else ["--link", link])
+    code, r, _ = hil_cli(args, capsys, monkeypatch)
+    assert (code, r["bit_exact"], r["target"], r["link"]) == (0, True, target, link)
     fw = variant(exact_gen, tmp_path / "sat", always_saturated)
-    code, r, _ = hil_cli(["--target", target, "--gen", str(exact_gen)], capsys, monkeypatch, firmware_gen=fw)
+    code, r, _ = hil_cli(args, capsys, monkeypatch, firmware_gen=fw)
     assert (code, r["bit_exact"], r["first_mismatch"]["field"]) == (1, False, "status")
     fw = variant(exact_gen, tmp_path / "trap", at_call(30, "__builtin_trap();"))
-    code, r, err = hil_cli(["--target", target, "--gen", str(exact_gen)], capsys, monkeypatch, firmware_gen=fw)
+    code, r, err = hil_cli(args, capsys, monkeypatch, firmware_gen=fw)
     assert code == 3 and r is None and "the target failed" in err, err
     assert "TILT_STEP_OUT(step 28" in err, err
-    code, _, err = hil_cli(["--target", target, "--gen", str(tmp_path / "missing")], capsys, monkeypatch)
+    code, _, err = hil_cli([*args[:2], "--gen", str(tmp_path / "missing"), *args[4:]], capsys, monkeypatch)
     assert code == 2, err
 
 
