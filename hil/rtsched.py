@@ -3,6 +3,7 @@
     apply(priority=50, cpu=1, lock_memory=True)          # this process: SCHED_FIFO 50, CPU 1, mlockall
     apply(priority=51, cpu=1, pid=proc.pid)              # another process (the host firmware)
     sleep_jitter(1e-3, 5000, busy_tail_s=3e-4)           # a 1 kHz loop's wake-up lateness, in ms
+    spin_stalls(10.0)                                    # the gaps a loop that never sleeps still sees
 
 A 1 kHz loop on a general-purpose kernel misses its period when the scheduler wakes it late: under
 CFS a woken task waits behind others on its CPU (and a sleep is rounded up by the task's 50 us
@@ -81,6 +82,35 @@ def sleep_jitter(period_s: float = 1e-3, n: int = 5000, busy_tail_s: float = 0.0
             **{f"over_{f:g}_period": int((late > f * period_s).sum()) for f in (0.1, 0.5, 1.0)}}
 
 
+def spin_stalls(seconds: float = 5.0, clock=time.perf_counter) -> dict:
+    """A loop that never sleeps, reading the clock as fast as it can: every gap between two reads
+    is time the CPU was taken from it (an interrupt, a kernel thread, or the hypervisor running
+    another guest on this vCPU). Under SCHED_FIFO on a pinned CPU the guest's scheduler has no say,
+    so a gap over a period means no user-space loop here can hold that period: the floor under the
+    real-time mode's deadline misses. Gap counts beyond 0.1, 0.5 and 1 ms, the largest in ms."""
+    import gc
+    gc_was = gc.isenabled()
+    gc.disable()
+    try:
+        counts, largest, reads = [0, 0, 0], 0.0, 0
+        start = last = clock()
+        while last - start < seconds:
+            now = clock()
+            gap = now - last
+            if gap > 1e-4:
+                counts[0] += 1
+                counts[1] += gap > 5e-4
+                counts[2] += gap > 1e-3
+                largest = max(largest, gap)
+            last = now
+            reads += 1
+    finally:
+        if gc_was:
+            gc.enable()
+    return {"seconds": seconds, "reads": reads, "over_0.1_ms": counts[0], "over_0.5_ms": counts[1],
+            "over_1_ms": counts[2], "max_ms": largest * 1e3}
+
+
 CONFIGS = {   # name: (SCHED_FIFO priority or 0, pinned CPU or None, mlockall, busy tail in s)
     "cfs": (0, None, False, 0.0),
     "cfs+tail": (0, None, False, 3e-4),
@@ -91,10 +121,12 @@ CONFIGS = {   # name: (SCHED_FIFO priority or 0, pinned CPU or None, mlockall, b
 }
 
 
-def _one(config: str, seconds: float) -> dict:
+def _one(config: str, seconds: float, spin: bool = False) -> dict:
     prio, cpu, lock, tail = CONFIGS[config]
     if prio:
         apply(prio, cpu, lock)
+    if spin:
+        return {"config": config, **spin_stalls(seconds)}
     return {"config": config, **sleep_jitter(1e-3, int(seconds * 1000), tail)}
 
 
@@ -108,20 +140,31 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=main.__doc__)
     ap.add_argument("--seconds", type=float, default=5.0, help="per configuration (default 5)")
     ap.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
+    ap.add_argument("--spin", action="store_true",
+                    help="instead of the sleeping 1 kHz loop, a loop that never sleeps (spin_stalls): the gaps "
+                         "in which the CPU was taken from it, the floor under any loop's lateness (a +tail "
+                         "configuration is the same as its plain one here)")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.one:
-        print(json.dumps(_one(args.one, args.seconds)))
+        print(json.dumps(_one(args.one, args.seconds, args.spin)))
         return 0
     rows = []
     for c in args.configs:
         load = os.getloadavg()[0]
-        p = subprocess.run([sys.executable, "-m", "hil.rtsched", "--one", c, "--seconds", str(args.seconds)],
-                           capture_output=True, text=True)
+        p = subprocess.run([sys.executable, "-m", "hil.rtsched", "--one", c, "--seconds", str(args.seconds),
+                            *(["--spin"] if args.spin else [])], capture_output=True, text=True)
         if p.returncode != 0:
             rows.append({"config": c, "error": p.stderr.strip().splitlines()[-1] if p.stderr.strip() else p.returncode})
             continue
         rows.append({**json.loads(p.stdout.strip().splitlines()[-1]), "load_1min": load})
+    if args.spin:
+        print(f"{'config':22s} {'s':>5s} {'reads':>10s} {'>0.1ms':>7s} {'>0.5ms':>7s} {'>1ms':>5s} {'max ms':>7s} {'load':>5s}")
+        for r in rows:
+            print(f"{r['config']:22s} error: {r['error']}" if "error" in r else
+                  f"{r['config']:22s} {r['seconds']:5g} {r['reads']:10d} {r['over_0.1_ms']:7d} {r['over_0.5_ms']:7d} "
+                  f"{r['over_1_ms']:5d} {r['max_ms']:7.3f} {r['load_1min']:5.2f}")
+        return 0
     print(f"{'config':22s} {'n':>6s} {'p50 ms':>7s} {'p99':>7s} {'p99.9':>7s} {'max':>7s} {'>0.1T':>6s} "
           f"{'>0.5T':>6s} {'>1T':>5s} {'load':>5s}")
     for r in rows:

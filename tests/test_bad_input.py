@@ -148,3 +148,23 @@ def test_interrupted_save_leaves_no_corrupt_data_set(tiny_data, tmp_path, monkey
     with pytest.raises(KeyboardInterrupt):
         dataset.save(ds, out)
     assert not (out / "dataset.npz").exists() and not (out / "dataset.json").exists()
+
+
+def test_train_pdp_inputs_selects_the_nets_input_mode(tiny_data, tmp_path):
+    """`train pdp --inputs paper` gives the paper's nets (psi raw, the G-net's 11888 parameters),
+    the default psi through sin and cos (12016); a direct controller takes no --inputs."""
+    from tiltctl.learning.modeldir import read_meta
+    from tiltctl.learning.nets import INPUT_MODES
+    for mode, g_params in (("paper", 11888), (None, 12016)):
+        out = tmp_path / f"m-{mode}"
+        proc = run("train", "pdp", "--arch", "mlp", "--data", str(tiny_data), "--out", str(out), "--quick",
+                   "--max-epochs", "2", "--no-progress", *(["--inputs", mode] if mode else []))
+        assert proc.returncode == 0, proc.stderr
+        meta = read_meta(out, "pdp")
+        assert meta["input_mode"] == (mode or "wrap") and meta["params"]["G"] == g_params
+    proc = run("train", "direct", "--arch", "mlp", "--data", str(tiny_data), "--inputs", "paper", "--quick")
+    assert proc.returncode == 2 and "--inputs applies to train pdp only" in proc.stderr
+    proc = run("train", "pdp", "--arch", "mlp", "--data", str(tiny_data), "--inputs", "raw")
+    assert proc.returncode == 2 and "invalid choice" in proc.stderr
+    proc = run("train", "--help")
+    assert all(m in proc.stdout for m in INPUT_MODES)

@@ -1,5 +1,6 @@
 """tiltctl evaluate and the envelope it draws from (issue 12)."""
 import json
+import re
 
 import numpy as np
 import pytest
@@ -42,7 +43,7 @@ class _Falling:
 
 def test_verdict_fails_only_where_the_exact_smc_flies_through(monkeypatch, tmp_path):
     real = evaluate.make_controller
-    monkeypatch.setattr(evaluate, "make_controller", lambda p: _Falling() if p == "falls" else real(p))
+    monkeypatch.setattr(evaluate, "make_controller", lambda p, g=evaluate.Group(): _Falling() if p == "falls" else real(p, g))
     cfg = evaluate.Config(models=(("falls", "falls"),), n=3, duration=1.3, plants=("nominal",), batch=2)
     out = evaluate.evaluate(cfg, progress=False)
     smc, bad = (out["results"]["nominal"][k]["summary"] for k in ("smc", "falls"))
@@ -86,3 +87,72 @@ def test_outside_envelope_fraction_per_controller(tmp_path):
     assert block["bare"]["summary"]["outside_envelope_fraction"] is None
     text = evaluate.format_table(out["table"])
     assert f"{100 * frac:.1f} %" in text and "steps outside envelope" in text
+
+
+def test_groups_fly_side_by_side_each_under_its_law(monkeypatch):
+    """Each group's controllers (its exact SMC included) fly its law; a PDP is judged against its own
+    group's exact SMC, and only a judged group's divergence fails the verdict."""
+    assert evaluate.make_controller(None, evaluate.Group("old", slew_dps=0.0)).slew_dps == 0
+    assert evaluate.make_controller(None, evaluate.Group("new")).slew_dps == evaluate.smc.SLEW_DPS
+    real = evaluate.make_controller
+    monkeypatch.setattr(evaluate, "make_controller", lambda p, g=evaluate.Group(): _Falling() if p == "falls" else real(p, g))
+    old = evaluate.Group("old", (("falls", "falls"),), slew_dps=0.0, judged=False)
+    new = evaluate.Group("new")
+    out = evaluate.evaluate(evaluate.Config(groups=(old, new), n=2, duration=1.3, plants=("nominal",)), progress=False)
+    block = out["results"]["nominal"]
+    assert list(block) == ["old: smc", "old: falls", "new: smc"]
+    assert block["old: falls"]["summary"]["diverged_where_smc_did_not"] == [0, 1]
+    assert out["exit_status"] == 0 and out["groups"]["old"] == {"models": {"falls": "falls"}, "slew_dps": 0.0,
+                                                                 "gains": None, "judged": False}
+    # the two laws fly the same trajectories differently: the slew-aware allocation is not the paper's
+    assert block["old: smc"]["summary"]["median_tt_mae"] != block["new: smc"]["summary"]["median_tt_mae"]
+    judged = evaluate.Group("old", (("falls", "falls"),), slew_dps=0.0)
+    bad = evaluate.evaluate(evaluate.Config(groups=(judged, new), n=1, duration=1.3, plants=("nominal",)), progress=False)
+    assert bad["exit_status"] == 1 and bad["verdict"]["failed"] == ["old: falls diverged on 1 nominal flight(s) "
+                                                                     "the exact SMC flew through"]
+    text = evaluate.format_side_by_side(out["table"])
+    assert "| plant | old: controller | old: diverged | old: median TT-MAE | new: controller |" in text
+    assert "| nominal | falls | 2 / 2 |" in text and text.count("exact SMC") == 2
+    with pytest.raises(ValueError, match="a name of its own"):
+        evaluate.Config(groups=(evaluate.Group("a"), evaluate.Group("a")))
+    with pytest.raises(ValueError, match="give one"):
+        evaluate.Config(models=(("m", "m"),), groups=(new,))
+
+
+def test_controllers_file_is_checked_field_by_field(tmp_path, capsys):
+    from tiltctl.learning import modeldir
+    sys_path_codegen()
+    from random_nets import make_net
+    (tmp_path / "models").mkdir()
+    modeldir.save_pdp(tmp_path / "models" / "m", make_net("mlp", "a", 1), make_net("mlp", "G", 2), arch="mlp")
+    f = tmp_path / "c.json"
+
+    def load(doc):
+        f.write_text(doc if isinstance(doc, str) else json.dumps(doc))
+        return evaluate.load_groups(f)
+
+    groups = load({"groups": [{"name": "old", "models": {"M": "models/m"}, "slew_dps": 0, "judged": False},
+                              {"name": "new", "models": {"M": str(tmp_path / "models" / "m")}}]})
+    assert [g.name for g in groups] == ["old", "new"] and groups[0].models == (("M", tmp_path / "models" / "m"),)
+    assert groups[0].slew() == 0 and not groups[0].judged and groups[1].judged and groups[1].slew() > 0
+    for doc, msg in (("{ nope", "not JSON"), ({"groups": []}, "expected {\"groups\""),
+                     ({"groups": [{"name": "a", "wobble": 1}]}, "unknown field(s) ['wobble']"),
+                     ({"groups": [{"models": {}}]}, "field 'name'"),
+                     ({"groups": [{"name": "a", "models": {"M": "models/none"}}]}, "no such model directory"),
+                     ({"groups": [{"name": "a", "slew_dps": -1}]}, "field 'slew_dps'"),
+                     ({"groups": [{"name": "a", "judged": "yes"}]}, "field 'judged'"),
+                     ({"groups": [{"name": "a", "gains": "none.json"}]}, "field 'gains'"),
+                     ({"groups": [{"name": "a"}, {"name": "a"}]}, "a name of its own")):
+        with pytest.raises(evaluate.ControllersFileError, match=re.escape(msg)):
+            load(doc)
+    assert cli_main(["evaluate", "--controllers", str(tmp_path / "missing.json")]) == 2
+    assert "no such controllers file" in capsys.readouterr().err
+    f.write_text(json.dumps({"groups": [{"name": "a"}]}))
+    assert cli_main(["evaluate", "--controllers", str(f), "--model", str(tmp_path / "models" / "m")]) == 2
+    assert "drop --model" in capsys.readouterr().err
+
+
+def sys_path_codegen():
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parent / "codegen"))

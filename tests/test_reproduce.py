@@ -127,3 +127,24 @@ def test_the_issue_12_sections_and_the_schedule(quick_run):
     report_md = (out / "report.md").read_text()
     assert "## Robustness envelope" in report_md and "robustness_map.png" in report_md
     assert "samples_curve.png" in report_md and "the paper's budget" in report_md
+
+
+def test_the_old_defaults_fly_beside_the_new(quick_run):
+    """Issue 12's "old and new defaults side by side": the old group's PDPs take the state as input
+    (psi raw) and fly the paper's allocation, reported and not judged; the new group's take psi
+    through sin and cos and fly the slew-aware allocation; the report shows both in one table."""
+    from tiltctl.learning.modeldir import read_meta
+    out, _ = quick_run
+    env = json.loads((out / "results.json").read_text())["envelope"]
+    assert env["groups"]["old defaults"]["slew_dps"] == 0 and env["groups"]["old defaults"]["judged"] is False
+    assert env["groups"]["new defaults"]["slew_dps"] > 0 and env["groups"]["new defaults"]["judged"] is True
+    rows = {(r["group"], r["controller"]) for r in env["table"] if r["plant"] == "nominal"}
+    assert {("old defaults", "smc"), ("old defaults", "MLP PDP, paper data, raw psi"),
+            ("old defaults", "LSTM PDP, paper data, raw psi"), ("new defaults", "smc"),
+            ("new defaults", "MLP PDP, envelope data"), ("new defaults", "LSTM PDP, envelope data")} <= rows
+    for arch in ("mlp", "lstm"):
+        assert read_meta(out / "models" / f"pdp-{arch}-paper-inputs", "pdp")["input_mode"] == "paper"
+        assert read_meta(out / "models" / f"pdp-{arch}-envelope", "pdp")["input_mode"] == "wrap"
+    report_md = (out / "report.md").read_text()
+    assert "| plant | old defaults: controller | old defaults: diverged |" in report_md
+    assert "new defaults: median TT-MAE |" in report_md

@@ -68,3 +68,17 @@ def test_rt_priority_refused_or_misused_is_exit_2(exact_gen, capsys, monkeypatch
     assert err.strip().count("\n") == 0          # one line: the reason, no traceback
     with pytest.raises(rtsched.RtPermissionError):
         rtsched.apply(10)
+
+
+def test_spin_stalls_counts_the_gaps_a_busy_loop_sees():
+    """The stall probe on a scripted clock: reads 10 us apart, with one 2 ms and one 0.3 ms gap."""
+    steps = iter([0.0] + [1e-5] * 50 + [2e-3] + [1e-5] * 50 + [3e-4] + [1e-5] * 1000)
+    t = [0.0]
+
+    def clock():
+        t[0] += next(steps)
+        return t[0]
+
+    r = rtsched.spin_stalls(0.004, clock=clock)
+    assert (r["over_0.1_ms"], r["over_0.5_ms"], r["over_1_ms"]) == (2, 1, 1)
+    assert abs(r["max_ms"] - 2.0) < 1e-9 and r["reads"] > 100

@@ -10,18 +10,29 @@ and the fraction of its control steps (flown before any divergence) whose state 
 training envelope (status outside-envelope: tiltctl.learning.envelope, the same box the exported C
 checks; None for the exact SMC, which has none, and for a model directory that records none).
 
-Verdict (exit status 1): a learned controller diverged on a flight the exact SMC flew through.
+Controllers fly in groups (``Group``): a group is a law (the SMC's gains and its allocation:
+``slew_dps`` 0 is the paper's, None the default slew-aware one) with the exact SMC and PDP models
+under it, so "the old defaults" (paper data, raw psi inputs, the paper's law) and "the new" fly the
+same trajectories side by side; a PDP's ratio is to its own group's exact SMC. A plain run is one
+unnamed group with the default law. ``load_groups`` reads them from a controllers file.
+
+Verdict (exit status 1): a learned controller of a judged group diverged on a flight its group's
+exact SMC flew through (a group marked ``judged: false``, e.g. the old defaults shown for
+comparison, is reported, not judged).
 """
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
 from tiltctl.control import smc
+from tiltctl.control.gains_file import GainsFile
 from tiltctl.vehicle import sim
+from tiltctl.vehicle.params import NOMINAL
 from tiltctl.vehicle.plant import Challenges
 from tiltctl.vehicle.trajectory import PAPER_ENVELOPE, Envelope
 
@@ -29,9 +40,37 @@ EXACT = "smc"
 PLANTS = ("nominal", "challenged")
 
 
+class ControllersFileError(ValueError):
+    """A controllers file that cannot be flown (its message names the field)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Group:
+    """The exact SMC and ``models`` ((name, PDP model directory) each) under one law: ``gains`` (a
+    checked gains file; None: the default gains) and ``slew_dps`` (None: the gains file's, else the
+    default; 0: the paper's allocation). ``judged``: part of the verdict."""
+    name: str = ""
+    models: tuple[tuple[str, Path], ...] = ()
+    slew_dps: float | None = None
+    gains: GainsFile | None = None
+    judged: bool = True
+
+    def slew(self) -> float:
+        if self.slew_dps is not None:
+            return float(self.slew_dps)
+        return self.gains.slew() if self.gains is not None else smc.SLEW_DPS
+
+    def key(self, controller: str) -> str:
+        """The controller's key in the results: its name, prefixed by the group's when it has one."""
+        return f"{self.name}: {controller}" if self.name else controller
+
+    def law(self) -> dict:
+        return {"slew_dps": self.slew(), "gains": self.gains.record() if self.gains else None, "judged": self.judged}
+
+
 @dataclasses.dataclass(frozen=True)
 class Config:
-    models: tuple[tuple[str, Path], ...] = ()     # (name, PDP model directory); the exact SMC always flies
+    models: tuple[tuple[str, Path], ...] = ()     # one unnamed group, default law (or give groups)
     n: int = 100
     duration: float = 30.0
     envelope: Envelope = PAPER_ENVELOPE
@@ -39,6 +78,7 @@ class Config:
     seed0: int = 1
     plants: tuple[str, ...] = PLANTS
     batch: int = 50                               # flights per simulate call
+    groups: tuple[Group, ...] = ()
 
     def __post_init__(self):
         if not (isinstance(self.n, int) and self.n >= 1):
@@ -48,19 +88,84 @@ class Config:
         bad = [p for p in self.plants if p not in PLANTS]
         if bad or not self.plants:
             raise ValueError(f"plants: expected some of {', '.join(PLANTS)}, found {list(self.plants)}")
-        names = [EXACT] + [name for name, _ in self.models]
-        if len(set(names)) != len(names):
-            raise ValueError(f"models: names must differ from each other and from {EXACT!r}, found {names}")
+        if self.groups and self.models:
+            raise ValueError("models and groups: give one (models is the one unnamed group)")
+        groups = self.all_groups()
+        if len({g.name for g in groups}) != len(groups) or (len(groups) > 1 and not all(g.name for g in groups)):
+            raise ValueError(f"groups: every group needs a name of its own, found {[g.name for g in groups]}")
+        for g in groups:
+            names = [EXACT] + [name for name, _ in g.models]
+            if len(set(names)) != len(names):
+                raise ValueError(f"models: names must differ from each other and from {EXACT!r}, found {names}")
+
+    def all_groups(self) -> tuple[Group, ...]:
+        return self.groups or (Group(models=self.models),)
 
 
-def make_controller(model_dir: Path | None):
-    """The exact SMC (None) or the neural SMC of a PDP model directory, with the default law."""
+def make_controller(model_dir: Path | None, group: Group = Group()):
+    """The exact SMC (None) or the neural SMC of a PDP model directory, under the group's law."""
     from tiltctl.app import controllers
-    if model_dir is None:
-        return controllers.make("smc")
-    if not Path(model_dir).is_dir():
+    if model_dir is not None and not Path(model_dir).is_dir():
         raise FileNotFoundError(f"--model {model_dir}: no such model directory (train one with `tiltctl train pdp`)")
-    return controllers.SMC(source=controllers.neural_source(model_dir))
+    source = None if model_dir is None else controllers.neural_source(model_dir)
+    gf = group.gains
+    return controllers.SMC(source=source, gains=gf.gains if gf else None, params=gf.params() if gf else NOMINAL,
+                           slew_dps=group.slew())
+
+
+def load_groups(path) -> tuple[Group, ...]:
+    """The groups of a controllers file (README, "Comparing defaults"): {"groups": [{"name": ...,
+    "models": {NAME: DIR}, "slew_dps": deg/s, "gains": FILE, "judged": true|false}, ...]}; relative
+    paths are taken from the file's folder. Every problem is named by its field."""
+    from tiltctl.common.fileio import read_json
+    from tiltctl.control import gains_file
+    path = Path(path)
+    doc = read_json(path, "controllers file", ControllersFileError)
+    where = str(path)
+    if not isinstance(doc, dict) or set(doc) != {"groups"} or not isinstance(doc["groups"], list) or not doc["groups"]:
+        raise ControllersFileError(f"{where}: expected {{\"groups\": [a group, ...]}} (README, 'Comparing defaults')")
+    out = []
+    for i, g in enumerate(doc["groups"]):
+        at = f"{where}: groups[{i}]"
+        if not isinstance(g, dict):
+            raise ControllersFileError(f"{at}: expected an object with fields name, models, slew_dps, gains, judged")
+        unknown = sorted(set(g) - {"name", "models", "slew_dps", "gains", "judged"})
+        if unknown:
+            raise ControllersFileError(f"{at}: unknown field(s) {unknown} (fields: name, models, slew_dps, gains, judged)")
+        name = g.get("name")
+        if not isinstance(name, str) or not name.strip():
+            raise ControllersFileError(f"{at}: field 'name': expected a non-empty string, found {name!r}")
+        models = g.get("models", {})
+        if not isinstance(models, dict) or not all(isinstance(k, str) and k and isinstance(v, str) for k, v in models.items()):
+            raise ControllersFileError(f"{at}: field 'models': expected {{NAME: model directory}}, found {models!r}"[:300])
+        dirs = []
+        for k, v in models.items():
+            d = Path(v) if Path(v).is_absolute() else path.parent / v
+            if not d.is_dir():
+                raise ControllersFileError(f"{at}: field 'models': {k!r}: {d}: no such model directory "
+                                           "(train one with `tiltctl train pdp`)")
+            dirs.append((k, d))
+        slew = g.get("slew_dps")
+        if slew is not None and not (isinstance(slew, (int, float)) and not isinstance(slew, bool)
+                                     and math.isfinite(slew) and slew >= 0):
+            raise ControllersFileError(f"{at}: field 'slew_dps': expected a servo slew rate >= 0 in deg/s "
+                                       f"(0: the paper's law), found {slew!r}")
+        gains = g.get("gains")
+        if gains is not None and not isinstance(gains, str):
+            raise ControllersFileError(f"{at}: field 'gains': expected a gains file's path, found {gains!r}")
+        try:
+            gf = None if gains is None else gains_file.load(Path(gains) if Path(gains).is_absolute() else path.parent / gains)
+        except gains_file.GainsFileError as e:
+            raise ControllersFileError(f"{at}: field 'gains': {e}") from None
+        judged = g.get("judged", True)
+        if not isinstance(judged, bool):
+            raise ControllersFileError(f"{at}: field 'judged': expected true or false, found {judged!r}")
+        out.append(Group(name.strip(), tuple(dirs), None if slew is None else float(slew), gf, judged))
+    try:
+        Config(groups=tuple(out))
+    except ValueError as e:
+        raise ControllersFileError(f"{where}: {e}") from None
+    return tuple(out)
 
 
 def outside_steps(status_counts: dict) -> int:
@@ -92,40 +197,43 @@ def summarize(rows: list[dict], ref_rows: list[dict] | None = None) -> dict:
 
 
 def evaluate(cfg: Config, progress: bool = True) -> dict:
-    """Fly every controller on every drawn trajectory and plant; the result is JSON-able, with
-    ``exit_status`` its verdict."""
+    """Fly every group's controllers on every drawn trajectory and plant; the result is JSON-able,
+    with ``exit_status`` its verdict."""
     trajs = cfg.envelope.draw(cfg.n, cfg.draw_seed)
     seeds = [cfg.seed0 + i for i in range(cfg.n)]
-    entries = [(EXACT, None), *cfg.models]
-    ctrls = {name: make_controller(path) for name, path in entries}
+    entries = [(g, name, path) for g in cfg.all_groups() for name, path in ((EXACT, None), *g.models)]
+    ctrls = {g.key(name): make_controller(path, g) for g, name, path in entries}
     bar = tqdm(total=len(cfg.plants) * len(entries) * cfg.n, unit="flight", disable=None if progress else True,
                desc="evaluate", mininterval=0.5)
     results, failed = {}, []
     for plant in cfg.plants:
         ch = Challenges.parse(None, all_on=plant == "challenged")
         block = {}
-        for name, _ in entries:
-            rows, wall = [], 0.0
+        for g, name, _ in entries:
+            key, rows, wall = g.key(name), [], 0.0
+            ctrl = ctrls[key]
+            boxed = getattr(getattr(ctrl, "source", None), "envelope", None) is not None
             for i in range(0, cfg.n, cfg.batch):
-                res, w = sim.simulate(ctrls[name], trajs[i:i + cfg.batch], seeds[i:i + cfg.batch], cfg.duration, ch,
+                res, w = sim.simulate(ctrl, trajs[i:i + cfg.batch], seeds[i:i + cfg.batch], cfg.duration, ch,
                                       log_every=10 ** 9)
                 wall += w
                 rows += [{"flight": i + k, "seed": r.seed, "tt_mae": r.tt_mae, "diverged": r.diverged,
                           "t_diverge": r.t_diverge, "max_abs_beta_deg": r.max_abs_beta_deg, "steps": r.steps,
-                          "outside_envelope_steps": outside_steps(r.status_counts)
-                          if getattr(getattr(ctrls[name], "source", None), "envelope", None) is not None else None}
+                          "outside_envelope_steps": outside_steps(r.status_counts) if boxed else None}
                          for k, r in enumerate(res)]
                 bar.update(len(res))
-            block[name] = {"rows": rows, "wall_s": wall}
-        for name, b in block.items():
-            b["summary"] = summarize(b["rows"], None if name == EXACT else block[EXACT]["rows"])
-            if b["summary"].get("diverged_where_smc_did_not"):
-                failed.append(f"{name} diverged on {len(b['summary']['diverged_where_smc_did_not'])} {plant} "
+            block[key] = {"group": g.name, "controller": name, "rows": rows, "wall_s": wall}
+        for g, name, _ in entries:
+            b = block[g.key(name)]
+            b["summary"] = summarize(b["rows"], None if name == EXACT else block[g.key(EXACT)]["rows"])
+            if g.judged and b["summary"].get("diverged_where_smc_did_not"):
+                failed.append(f"{g.key(name)} diverged on {len(b['summary']['diverged_where_smc_did_not'])} {plant} "
                               f"flight(s) the exact SMC flew through")
         results[plant] = block
     bar.close()
     return {"n": cfg.n, "duration_s": cfg.duration, "draw_seed": cfg.draw_seed, "seed0": cfg.seed0,
-            "envelope": cfg.envelope.to_dict(), "models": {name: str(p) for name, p in cfg.models},
+            "envelope": cfg.envelope.to_dict(),
+            "groups": {g.name: {"models": {name: str(p) for name, p in g.models}, **g.law()} for g in cfg.all_groups()},
             "table": table(results), "results": results,
             "trajectories": [t.to_dict() for t in trajs],
             "verdict": {"holds": not failed, "failed": failed}, "exit_status": 1 if failed else 0}
@@ -135,20 +243,44 @@ def table(results: dict) -> list[dict]:
     """One row per controller and plant: what the report and the console print."""
     out = []
     for plant, block in results.items():
-        for name, b in block.items():
+        for key, b in block.items():
             s = b["summary"]
-            out.append({"plant": plant, "controller": name, "diverged": s["diverged"], "n": s["n"],
+            out.append({"plant": plant, "group": b.get("group", ""), "controller": b.get("controller", key),
+                        "diverged": s["diverged"], "n": s["n"],
                         "median_tt_mae": s["median_tt_mae"], "median_ratio_to_smc": s.get("median_ratio_to_smc"),
                         "outside_envelope_fraction": s.get("outside_envelope_fraction")})
     return out
 
 
 def format_table(rows: list[dict]) -> str:
-    lines = ["| plant | controller | diverged | median TT-MAE | median ratio to exact SMC | steps outside envelope |",
-             "|---|---|---|---|---|---|"]
+    """A markdown table; with a "group" column when the rows come from named groups."""
+    grouped = any(r.get("group") for r in rows)
+    head = ["plant", *(["group"] if grouped else []), "controller", "diverged", "median TT-MAE",
+            "median ratio to exact SMC", "steps outside envelope"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         ratio = "-" if r["median_ratio_to_smc"] is None else f"{r['median_ratio_to_smc']:.2f}"
         frac = r.get("outside_envelope_fraction")
-        lines.append(f"| {r['plant']} | {r['controller']} | {r['diverged']} / {r['n']} | "
-                     f"{r['median_tt_mae']:.4f} | {ratio} | {'-' if frac is None else f'{100 * frac:.1f} %'} |")
+        cells = [r["plant"], *([r.get("group", "")] if grouped else []), r["controller"], f"{r['diverged']} / {r['n']}",
+                 f"{r['median_tt_mae']:.4f}", ratio, "-" if frac is None else f"{100 * frac:.1f} %"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def format_side_by_side(rows: list[dict]) -> str:
+    """The groups side by side, a row per position within each group (the exact SMC first, then the
+    models in their order): controller, diverged and median TT-MAE per group, per plant."""
+    groups = list(dict.fromkeys(r.get("group", "") for r in rows))
+    head = ["plant"] + [f"{g or 'controllers'}: {c}" for g in groups for c in ("controller", "diverged", "median TT-MAE")]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for plant in dict.fromkeys(r["plant"] for r in rows):
+        cols = [[r for r in rows if r["plant"] == plant and r.get("group", "") == g] for g in groups]
+        for i in range(max(len(c) for c in cols)):
+            cells = [plant]
+            for c in cols:
+                r = c[i] if i < len(c) else None
+                cells += (["", "", ""] if r is None else
+                          ["exact SMC" if r["controller"] == EXACT else r["controller"], f"{r['diverged']} / {r['n']}",
+                           f"{r['median_tt_mae']:.4f}"])
+            lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)

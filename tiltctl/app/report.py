@@ -217,17 +217,32 @@ def render_learned_plant(d: dict) -> tuple[str, str]:
 
 
 def render_envelope(d: dict) -> tuple[str, str]:
-    from tiltctl.app.evaluate import format_table
-    tr = d["train"]
+    from tiltctl.app.evaluate import format_side_by_side, format_table
+    tr, old = d["train"], d.get("train_old", {})
+    laws = "; ".join(f"{name}: " + ("the paper's allocation (slew_dps 0)" if g["slew_dps"] == 0 else
+                                     f"the slew-aware allocation ({g['slew_dps']:g} deg/s)")
+                     + ("" if g["judged"] else ", reported, not judged") for name, g in d.get("groups", {}).items())
+    pair = [r for r in d["table"] if r["controller"] in ("smc", "MLP PDP, paper data, raw psi", "LSTM PDP, paper data, raw psi",
+                                                         "MLP PDP, envelope data", "LSTM PDP, envelope data",
+                                                         "LSTM PDP, flight logs")]
     md = ("`tiltctl evaluate`: random trajectories of the paper's envelope (X, Y, Z amplitudes 2-5 m, roll and "
           "pitch 15-30 deg, yaw 90-360 deg, frequencies 0.1-0.5 rad/s, phase 0; tiltctl/vehicle/trajectory.py "
           f"Envelope), {d['n']} of them, {d['duration_s']:g} s each, flown by the exact SMC and every PDP of this "
-          "run, on the nominal plant and the challenged one (flight i: seed i + 1). The envelope data design "
-          f"(`tiltctl collect`'s default): {d['design']['flights']} flights x {d['design']['duration']:g} s, every "
-          f"other one challenged, split by flight ({d['samples_per_split']}); its PDPs: MLP "
-          f"{tr['mlp']['params']}, LSTM {tr['lstm']['params']} parameters. The paper-data PDPs are the ones of "
-          "the paper's tables above.\n\n" + format_table(d["table"]) + "\n\nA learned controller that diverges "
-          "where the exact SMC flies through: " + ("; ".join(d["verdict"]["failed"]) or "none") + ".")
+          "run, on the nominal plant and the challenged one (flight i: seed i + 1).\n\n"
+          "**The old defaults beside the new** (`tiltctl evaluate --controllers FILE`, README 'Comparing "
+          "defaults'). Old: the paper's data set (`collect --design paper`), the state as the nets' input "
+          "(`train pdp --inputs paper`: psi raw), the paper's allocation; new: the envelope data design "
+          f"(`tiltctl collect`'s default: {d['design']['flights']} flights x {d['design']['duration']:g} s, every "
+          f"other one challenged, split by flight, {d['samples_per_split']}), psi through sin and cos "
+          "(`--inputs wrap`, the default), the slew-aware allocation. Parameters: new MLP "
+          f"{tr['mlp']['params']}, LSTM {tr['lstm']['params']}"
+          + (f"; old MLP {old['mlp']['params']}, LSTM {old['lstm']['params']}" if old else "")
+          + f". Laws: {laws}.\n\n" + format_side_by_side(pair)
+          + "\n\nEvery controller, with each one's ratio to its own group's exact SMC on the same flights and the "
+          "steps outside its training envelope (the paper-data PDPs with psi through sin and cos are the ones of "
+          "the paper's tables above, flown under the new law):\n\n" + format_table(d["table"])
+          + "\n\nA learned controller of the new defaults that diverges where the exact SMC flies through: "
+          + ("; ".join(d["verdict"]["failed"]) or "none") + ".")
     return "Beyond the paper's trajectories", md
 
 

@@ -7,9 +7,16 @@ from tiltctl.app import plots
 from tiltctl.app.reproduce_context import Context, check
 from tiltctl.control.smc import SMC
 
+# The groups of the envelope evaluation (tiltctl evaluate --controllers): the new defaults (the
+# envelope data design, psi through sin and cos, the slew-aware allocation) and, beside them, the old
+# ones (the paper's data set, the state as the nets' input, the paper's allocation) as issue 12 found
+# them. The paper-data PDPs of the paper's tables (new input mode) fly under the new law.
+NEW, OLD = "new defaults", "old defaults"
 ENV_MODELS = {"MLP PDP, envelope data": "pdp-mlp-envelope", "LSTM PDP, envelope data": "pdp-lstm-envelope"}
 OTHER_MODELS = {"MLP PDP, paper data": "pdp-mlp", "LSTM PDP, paper data": "pdp-lstm",
                 "LSTM PDP, flight logs": "pdp-lstm-logs"}
+OLD_MODELS = {"MLP PDP, paper data, raw psi": "pdp-mlp-paper-inputs", "LSTM PDP, paper data, raw psi": "pdp-lstm-paper-inputs",
+              "LSTM PDP, flight logs": "pdp-lstm-logs"}
 
 
 def _design(ctx: Context, flights: int | None = None):
@@ -28,44 +35,57 @@ def part_envelope_data(ctx: Context, flights: int | None = None, name: str = "da
             "samples": int(len(ds.arrays["t"])), "collect_wall_s": ds.meta["collect_wall_s"]}
 
 
-def part_envelope_train(ctx: Context, arch: str, data: str = "data-envelope", model: str | None = None) -> dict:
+def part_envelope_train(ctx: Context, arch: str, data: str = "data-envelope", model: str | None = None,
+                        inputs: str | None = None) -> dict:
+    """A PDP on a data set of this run (``inputs``: the nets' input mode, None the default)."""
     from tiltctl.learning import dataset, training
     m = training.train_pdp(arch, dataset.load(ctx.out / data), ctx.out / "models" / (model or f"pdp-{arch}-envelope"),
-                           progress=False, quick=ctx.quick)
+                           progress=False, quick=ctx.quick, **({"inputs": inputs} if inputs else {}))
     return {"params": m["params"], "wall_s": m["wall_s"], "epochs": m["epochs"],
             "mae_test": {w: m["mae"][w]["test"]["mae"] for w in ("a", "G")}}
 
 
-def _eval_config(ctx: Context, models: dict, n: int | None = None, duration: float | None = None):
+def _eval_config(ctx: Context, models: dict, n: int | None = None, duration: float | None = None,
+                 group: str | None = None):
     from tiltctl.app import evaluate
-    return evaluate.Config(models=tuple((name, ctx.out / "models" / d) for name, d in models.items()),
+    dirs = tuple((name, ctx.out / "models" / d) for name, d in models.items())
+    groups = (() if group is None else
+              (evaluate.Group(group, dirs, slew_dps=0.0, judged=False) if group == OLD else evaluate.Group(group, dirs),))
+    return evaluate.Config(models=() if groups else dirs, groups=groups,
                            n=n or (4 if ctx.quick else 12), duration=duration or (3.0 if ctx.quick else 20.0))
 
 
 def part_envelope_eval(ctx: Context, which: str) -> dict:
-    """One group of models (and the exact SMC) on the random envelope trajectories (tiltctl evaluate)."""
+    """Some models (and the exact SMC) of one group on the random envelope trajectories (tiltctl
+    evaluate): the envelope PDPs, the others of this run (new defaults), or the old defaults."""
     from tiltctl.app import evaluate
-    models = ENV_MODELS if which == "envelope" else {k: v for k, v in OTHER_MODELS.items()
-                                                     if (ctx.out / "models" / v).is_dir()}
-    ev = evaluate.evaluate(_eval_config(ctx, models), progress=False)
-    return {k: ev[k] for k in ("n", "duration_s", "results", "verdict")}
+    models = {"envelope": ENV_MODELS, "others": OTHER_MODELS, "old": OLD_MODELS}[which]
+    models = {k: v for k, v in models.items() if which == "envelope" or (ctx.out / "models" / v).is_dir()}
+    ev = evaluate.evaluate(_eval_config(ctx, models, group=OLD if which == "old" else NEW), progress=False)
+    return {k: ev[k] for k in ("n", "duration_s", "results", "verdict", "groups")}
 
 
 def merge_envelope(ctx: Context, parts: dict) -> dict:
-    """Beyond the paper's trajectories: the evaluations' tables joined (the exact SMC flies the same
-    flights in each: its rows are taken from the first)."""
+    """Beyond the paper's trajectories: the evaluations' tables joined, the old defaults beside the new
+    (the exact SMC of a group flies the same flights in each of its parts: its rows are taken from the
+    first)."""
     from tiltctl.app import evaluate
     data = {**{k: parts["data"][k] for k in ("design", "samples_per_split", "collect_wall_s")},
-            "train": {a: parts[f"train-{a}"] for a in ("mlp", "lstm")}}
-    evs = [parts["eval-envelope"], parts["eval-others"]]
-    results = {plant: {name: b for ev in evs for name, b in ev["results"][plant].items()}
-               for plant in evs[0]["results"]}
+            "train": {a: parts[f"train-{a}"] for a in ("mlp", "lstm")},
+            "train_old": {a: parts[f"train-{a}-old"] for a in ("mlp", "lstm")}}
+    evs = [parts["eval-old"], parts["eval-envelope"], parts["eval-others"]]     # the old defaults first (left)
+    data["groups"] = {name: g for ev in evs for name, g in ev["groups"].items()}
+    results = {plant: {} for plant in evs[0]["results"]}
+    for ev in evs:
+        for plant, block in ev["results"].items():
+            for name, b in block.items():
+                results[plant].setdefault(name, b)
     failed = [f for ev in evs for f in ev["verdict"]["failed"]]
     data.update({"n": evs[0]["n"], "duration_s": evs[0]["duration_s"], "table": evaluate.table(results),
                  "verdict": {"holds": not failed, "failed": failed}})
     env = list(ENV_MODELS)
     bad = [f"{r['controller']} ({r['plant']}): {r['diverged']}" for r in data["table"]
-           if r["controller"] in env + [evaluate.EXACT] and r["diverged"]]
+           if r["group"] == NEW and r["controller"] in env + [evaluate.EXACT] and r["diverged"]]
     data["checks"] = [check(f"exact SMC and envelope-trained PDPs: no divergence on {data['n']} random envelope "
                             "trajectories, nominal and challenged", not bad, ", ".join(bad) or "none diverged",
                             applies=not ctx.quick)]
@@ -165,6 +185,10 @@ def stages(quick: bool) -> list:
         Part("eval-envelope", part_envelope_eval, {"which": "envelope"},
              after=("envelope.train-mlp", "envelope.train-lstm"), est=60),
         Part("eval-others", part_envelope_eval, {"which": "others"}, after=("train_pdp", "flight_logs.tlog"), est=90),
+        *(Part(f"train-{a}-old", part_envelope_train, {"arch": a, "data": "data", "model": f"pdp-{a}-paper-inputs",
+                                                       "inputs": "paper"}, after=("data",), est=40) for a in ("mlp", "lstm")),
+        Part("eval-old", part_envelope_eval, {"which": "old"},
+             after=("envelope.train-mlp-old", "envelope.train-lstm-old", "flight_logs.tlog"), est=60),
     ), merge_envelope)
     trained = {"exact SMC": (), "MLP PDP (envelope)": ("envelope.train-mlp",),
                "LSTM PDP (envelope)": ("envelope.train-lstm",)}

@@ -7,6 +7,7 @@ without a chmod, since only the folder's permissions matter for a rename.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import tempfile
 from pathlib import Path
@@ -38,3 +39,23 @@ def write_atomic(path, data: bytes | str, mode: int | None = None) -> Path:
         if mode is not None:
             os.chmod(tmp, mode)
     return Path(path)
+
+
+def read_json(path, what: str, error: type[Exception] = ValueError):
+    """The decoded JSON of the file ``path``, a ``what`` (e.g. "controllers file"); a file that is
+    missing, unreadable, not UTF-8 or not JSON raises ``error`` with one line that says which."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise error(f"{path}: no such {what}") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read the {what} ({exc.strerror or exc})") from None
+    try:
+        return json.loads(data.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise error(f"{path}: not a UTF-8 text file (a {what} is JSON)") from None
+    except json.JSONDecodeError as exc:
+        raise error(f"{path}: not JSON: {exc.msg} at line {exc.lineno} column {exc.colno}") from None
+    except RecursionError:
+        raise error(f"{path}: not a {what} (JSON nested too deeply)") from None

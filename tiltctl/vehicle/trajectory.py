@@ -206,11 +206,8 @@ class Envelope:
 
     @classmethod
     def load(cls, path) -> "Envelope":
-        try:
-            doc = json.loads(Path(path).read_text())
-        except (OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise TrajectoryError(f"{path}: cannot read the envelope ({exc})") from None
-        return cls.from_dict(doc, str(path))
+        from tiltctl.common.fileio import read_json
+        return cls.from_dict(read_json(path, "envelope file", TrajectoryError), str(path))
 
 
 PAPER_ENVELOPE = Envelope()

@@ -1,11 +1,11 @@
 """Where the time of one lockstep step goes, per level, in one run (ratios against SIL: the machine
 may be loaded, so only figures of the same run are compared).
 
-    python -m tiltctl.app.benchmarks.lockstep_speed [--steps 1000] [--targets host m4f m4f:uart f405 m7]
+    python -m tiltctl.app.benchmarks.lockstep_speed [--steps 1000] [--targets host m4f m4f:uart f405 f405:uart m7 m7:uart]
         [--filler K]
 
-A level is a target of hil.targets, ``target:link`` for a QEMU board's byte path (``m4f`` is its
-default, the semihosting link; ``m4f:uart`` the UART). Each level flies the same flight (the
+A level is a target of hil.targets, ``target:link`` for a QEMU board's byte path (``m4f``, ``m7``,
+``f405`` are their default, the semihosting link; ``m4f:uart`` etc. the UART). Each level flies the same flight (the
 exact-model controller, maneuver 5, the Python plant); the wall time of a step is split by timing
 wrappers around the plant callback and the transport:
 
@@ -131,7 +131,7 @@ def measure(level: str, gen, n_steps: int, filler: int = 0) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=1000)
-    ap.add_argument("--targets", nargs="+", default=["host", "m4f", "m4f:uart", "f405", "m7"],
+    ap.add_argument("--targets", nargs="+", default=["host", "m4f", "m4f:uart", "f405", "f405:uart", "m7", "m7:uart"],
                     help="levels: a target, or target:link for a QEMU board's byte path (semihost, uart)")
     ap.add_argument("--filler", type=int, default=0, metavar="K",
                     help="also each level with K zero bytes ahead of every frame (the cost of a received byte)")

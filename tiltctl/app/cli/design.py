@@ -120,7 +120,7 @@ def cmd_train(args) -> dict:
         raise CliError(f"--arch: train pdp takes mlp or lstm, found {args.arch!r}")
     if args.stateful and (args.what != "pdp" or args.arch != "lstm"):
         raise CliError("--stateful applies to train pdp --arch lstm only")
-    for flag, value in (("--targets", args.targets), ("--logs", args.logs)):
+    for flag, value in (("--targets", args.targets), ("--logs", args.logs), ("--inputs", args.inputs)):
         if args.what == "direct" and value is not None:
             raise CliError(f"{flag} applies to train pdp only")
     if args.logs and args.targets == "labels":
@@ -131,7 +131,8 @@ def cmd_train(args) -> dict:
     out = Path(args.out) if args.out else build_path("models", default)
     if args.what == "pdp":
         m = training.train_pdp(args.arch, ds, out, seed=args.seed, targets=targets, stateful=args.stateful,
-                               progress=not args.no_progress, quick=args.quick, max_epochs=args.max_epochs)
+                               progress=not args.no_progress, quick=args.quick, max_epochs=args.max_epochs,
+                               **({"inputs": args.inputs} if args.inputs else {}))
         if args.logs:
             m["logs"] = ds.meta["logs"]
             m["log_formats"] = ds.meta["log_formats"]
@@ -175,15 +176,21 @@ def cmd_export(args) -> dict:
 def cmd_evaluate(args) -> dict:
     from tiltctl.app import evaluate
     from tiltctl.vehicle.trajectory import Envelope, PAPER_ENVELOPE
-    models = []
-    for spec in args.model or [str(build_path("models", "pdp-mlp")), str(build_path("models", "pdp-lstm"))]:
-        name, sep, path = spec.partition("=")
-        name, path = (name, path) if sep else (Path(spec).resolve().name, spec)
-        if not Path(path).is_dir():
-            raise CliError(f"--model {path}: no such model directory (train one with `tiltctl train pdp`)")
-        models.append((name, Path(path)))
+    if args.controllers and (args.model or args.gains):
+        raise CliError("--controllers FILE names every group's models and law: drop --model and --gains")
+    if args.controllers:
+        groups = evaluate.load_groups(args.controllers)
+    else:
+        models = []
+        for spec in args.model or [str(build_path("models", "pdp-mlp")), str(build_path("models", "pdp-lstm"))]:
+            name, sep, path = spec.partition("=")
+            name, path = (name, path) if sep else (Path(spec).resolve().name, spec)
+            if not Path(path).is_dir():
+                raise CliError(f"--model {path}: no such model directory (train one with `tiltctl train pdp`)")
+            models.append((name, Path(path)))
+        groups = (evaluate.Group(models=tuple(models), gains=load_gains(args.gains)),)
     plants = ("nominal", "challenged") if args.plant == "both" else (args.plant,)
-    cfg = evaluate.Config(models=tuple(models), n=args.n, duration=args.duration,
+    cfg = evaluate.Config(groups=groups, n=args.n, duration=args.duration,
                           envelope=Envelope.load(args.envelope) if args.envelope else PAPER_ENVELOPE,
                           draw_seed=args.draw_seed, plants=plants)
     out = evaluate.evaluate(cfg, progress=not args.no_progress)
@@ -193,6 +200,12 @@ def cmd_evaluate(args) -> dict:
         out["out"] = str(args.out)
     if not args.json:
         print(f"{args.n} random envelope trajectories, {args.duration:g} s each (draw seed {args.draw_seed})")
+        for g in groups:
+            law = "the paper's allocation" if g.slew() == 0 else f"slew-aware allocation at {g.slew():g} deg/s"
+            print(f"  {g.name or 'controllers'}: {law}, {'the gains of ' + g.gains.path if g.gains else 'default gains'}"
+                  f"{'' if g.judged else '; reported, not judged'}")
+        if len(groups) > 1:
+            print(evaluate.format_side_by_side(out["table"]) + "\n")
         print(evaluate.format_table(out["table"]))
         print("verdict: " + ("holds" if out["verdict"]["holds"] else "FAILED: " + "; ".join(out["verdict"]["failed"])))
     if not args.rows:
@@ -251,6 +264,11 @@ def register(sub) -> None:
             verdict="0 when no learned controller diverges on a flight the exact SMC flies through, else 1")
     p.add_argument("--model", action="append", metavar="[NAME=]DIR",
                    help="a PDP model directory (repeatable; default build/models/pdp-mlp and pdp-lstm)")
+    p.add_argument("--gains", metavar="FILE", help="fly every controller with these SMC gains (and w_max, slew_dps; "
+                   "README, 'Gains files') instead of the defaults")
+    p.add_argument("--controllers", metavar="FILE",
+                   help="groups of controllers, each under its own law, side by side (e.g. the old defaults "
+                        "beside the new; README, 'Comparing defaults'); instead of --model and --gains")
     p.add_argument("--n", type=int, default=100, metavar="N", help="number of trajectories (default 100)")
     p.add_argument("--duration", type=positive_arg, default=30.0, metavar="S", help="seconds per flight (default 30)")
     p.add_argument("--plant", choices=("both", "nominal", "challenged"), default="both", help="default both")
@@ -275,6 +293,10 @@ def register(sub) -> None:
     p.add_argument("--targets", choices=("labels", "structured"), default=None,
                    help="labels (default): the exact a and G; structured: only x_bar_ddot = a + G v "
                         "(the default with --logs)")
+    p.add_argument("--inputs", choices=("wrap", "paper"), default=None,
+                   help="train pdp: the nets' inputs. wrap (default): the G-net takes psi as sin psi, cos psi, so it "
+                        "is periodic in yaw as G is; paper: the state itself, as the paper (psi raw, the G-net "
+                        "off the data wherever the yaw left the training range)")
     p.add_argument("--stateful", action="store_true", help="LSTM PDP carrying (h, c) across steps")
     p.add_argument("--seed", type=seed_arg, default=0, help="training seed (default 0)")
     p.add_argument("--max-epochs", type=int, metavar="N", help="epoch limit (default: the training defaults)")

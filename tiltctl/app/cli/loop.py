@@ -87,9 +87,9 @@ def _profile_steps(args) -> int:
 def register(sub) -> None:
     p = add_command(sub, "hil", cmd_hil, "run the controller C in the loop against the Python plant",
             "sil: the C compiled for the host and called in-process (compared with the Python design, MIL); "
-            "host: the firmware as a host process over a pty; m4f, m7, f405: the firmware on QEMU over its "
-            "UART (mps2-an386 Cortex-M4F, mps2-an500 Cortex-M7, netduinoplus2 STM32F405; -icount: exact "
-            "instruction counts). Every link level is compared bit for bit with SIL: w, beta and status of "
+            "host: the firmware as a host process over a pty; m4f, m7, f405: the firmware on QEMU "
+            "(mps2-an386 Cortex-M4F, mps2-an500 Cortex-M7, netduinoplus2 STM32F405; -icount: exact "
+            "instruction counts) over the emulator-only semihosting link by default, or its UART with --link uart. Every link level is compared bit for bit with SIL: w, beta and status of "
             "every step. --realtime runs the loop on the wall clock at 1 kHz instead of in lockstep: a "
             "TILT_STEP_IN every millisecond without waiting, the command for state k flying step k+1 (a reply "
             "late for its period is a deadline miss: the previous command is held), compared with a SIL of "
@@ -126,7 +126,7 @@ def register(sub) -> None:
                         "CAP_SYS_NICE and CAP_IPC_LOCK; refused: exit status 2 with the reason); default off")
     p.add_argument("--rt-cpu", type=int, metavar="C", help="with --rt-priority: the CPU (default the last one)")
     p.add_argument("--link", choices=("semihost", "uart", "pty", "socket"),
-                   help="the byte path. A QEMU board in lockstep: semihost (m4f's default: the emulator-only link, "
+                   help="the byte path. A QEMU board in lockstep: semihost (every QEMU board's default: the emulator-only link, "
                         "two host FIFOs through semihosting, a frame per trap; the same step code) or uart (the "
                         "board's UART, as on silicon: QEMU's UART model moves a byte per main-loop pass, several "
                         "times slower); --realtime always runs on the UART. The host: pty (default) or socket (a "
