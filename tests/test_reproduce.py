@@ -53,6 +53,9 @@ def test_the_report_states_its_verdicts_and_the_hil_levels_agree(quick_run):
     runs = results["codegen_hil"]["runs"]
     for label in ("nominal", "challenged"):
         assert runs[f"lstm_host_{label}"]["bit_exact"] and runs[f"lstm_m4f_{label}"]["bit_exact"]
+        for board in ("m7", "f405"):                  # issue 15: every board, nominal and challenged, semihost
+            r = runs[f"lstm_{board}_{label}"]
+            assert r["bit_exact"] and r["mismatches"] == 0 and r["link"] == "semihost", (board, label)
     budget = results["codegen_hil"]["budget"]
     assert budget["steps"] == runs["lstm_m4f_nominal"]["steps"]          # the budget reuses that flight
     assert budget["step_instructions_max"] == runs["lstm_m4f_nominal"]["step_instructions_max"]

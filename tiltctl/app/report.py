@@ -301,7 +301,8 @@ def render_samples(d: dict) -> tuple[str, str]:
     return "Divergence rate against training samples", md
 
 
-LEVELS = {"sil": "SIL (in-process)", "host": "PIL-host (pty)", "m4f": "PIL-M4F (QEMU)"}
+LEVELS = {"sil": "SIL (in-process)", "host": "PIL-host (pty)", "m4f": "PIL-M4F (QEMU mps2-an386)",
+          "m7": "PIL-M7 (QEMU mps2-an500)", "f405": "PIL-STM32F405 (QEMU netduinoplus2)"}
 
 
 def render_codegen_hil(d: dict) -> tuple[str, str]:
@@ -320,13 +321,12 @@ def render_codegen_hil(d: dict) -> tuple[str, str]:
                          "-", None, None, r["steps_per_s"], r.get("step_instructions_max")])
     b = d["budget"]
     md = (f"`tiltctl export` of both PDPs (nets through ONNX, law through CasADi, float32, fixed size), then "
-          f"the test trajectory for {d['duration_s']:g} s (the challenged PIL-M4F flight and the other boards' "
-          f"flights {d.get('qemu_other_s', d['duration_s']):g} s): the LSTM PDP at each level, the MLP PDP at SIL. SIL is "
-          "compared with the Python design (MIL: TT-MAE and the per-step command difference at the inputs the C "
-          "saw, relative for w); PIL-host and PIL-M4F are compared with SIL bit for bit: w, beta and status of "
-          "every step.\n\n"
+          f"the test trajectory for {d['duration_s']:g} s: the LSTM PDP at each level and on each board, the MLP "
+          "PDP at SIL. SIL is compared with the Python design (MIL: TT-MAE and the per-step command difference at "
+          "the inputs the C saw, relative for w); PIL-host and the QEMU boards (in lockstep on their semihosting "
+          "link) are compared with SIL bit for bit: w, beta and status of every step.\n\n"
           + table(["plant", "controller", "level", "bit-exact vs SIL", "TT-MAE", "MIL TT-MAE", "SIL vs MIL",
-                   "max rel. w diff", "max beta diff rad", "lockstep steps/s", "M4F instructions/step (max)"], rows)
+                   "max rel. w diff", "max beta diff rad", "lockstep steps/s", "instructions/step (max)"], rows)
           + f"\n\nBudget (`tiltctl budget --target m4f`, {b['budget_file'].split('/')[-1]}; per-step instructions "
             "of the nominal PIL-M4F flight above):\n\n"
           + table(["check", "value", "limit", "ok"], [[c["name"], c["value"], c["limit"], c["ok"]]
@@ -338,7 +338,7 @@ def render_codegen_hil(d: dict) -> tuple[str, str]:
             f"![per-step instructions]({d['budget_figure']})\n"
           + _budget_boards(d.get("budgets") or {})
           + _profile_section(d.get("profile") or {}, d.get("profile_figure")))
-    return "Generated C in the loop: SIL, PIL-host, PIL-M4F, budget", md
+    return "Generated C in the loop: SIL, PIL-host, the QEMU boards, budget", md
 
 
 def _profile_section(profiles: dict, figure: str | None) -> str:

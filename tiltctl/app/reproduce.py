@@ -270,11 +270,10 @@ def _gens(ctx: Context) -> dict:
     return {arch: (ctx.out / "models" / f"pdp-{arch}", ctx.out / "gen" / f"pdp-{arch}") for arch in ("lstm", "mlp")}
 
 
-def _hil_dur(ctx: Context, full: bool = False) -> float:
-    """HIL flight time: 20 s for the nominal flights of SIL, PIL-host and PIL-M4F (the M4F budget's
-    per-step instructions come from the latter), 10 s for the other QEMU flights: QEMU moves the link's
-    bytes one at a time (about 300 steps/s), and the bit-for-bit verdict is per step."""
-    return 2.0 if ctx.quick else (20.0 if full else 10.0)
+def _hil_dur(ctx: Context) -> float:
+    """HIL flight time of every level and board, nominal and challenged: 20 s (the QEMU boards run
+    their semihosting link in lockstep, about 3,000 steps/s)."""
+    return 2.0 if ctx.quick else 20.0
 
 
 def part_export(ctx: Context) -> dict:
@@ -299,8 +298,7 @@ def part_hil_levels(ctx: Context, label: str) -> dict:
     for arch, target in (("lstm", "sil"), ("lstm", "host"), ("lstm", "m4f"), ("mlp", "sil")):
         model, gen = gens[arch]
         art = hil_run.ControllerArtefact(gen=gen, mil_model=model)
-        dur = _hil_dur(ctx, full=label == "nominal" or target != "m4f")
-        spec = hil_run.HilSpec(target=target, controller=art, flight=hil_run.Flight(traj, dur, ch, 1),
+        spec = hil_run.HilSpec(target=target, controller=art, flight=hil_run.Flight(traj, _hil_dur(ctx), ch, 1),
                                tlog=ctx.out / "hil" / f"{arch}_{target}_{label}.tlog", keep_result=True)
         r = hil_run.run(spec, progress_print=False)
         lockstep = r.pop("_lockstep")
@@ -321,27 +319,33 @@ def part_hil_levels(ctx: Context, label: str) -> dict:
 
 
 def part_hil_boards(ctx: Context) -> dict:
-    """The other boards (hil/boards.py): the LSTM PDP's nominal flight on each, bit-exact with SIL,
-    and each board's budget from that flight's per-step instructions."""
+    """The other boards (hil/boards.py): the LSTM PDP's nominal and challenged flights on each,
+    bit-exact with SIL, and each board's budget from the nominal flight's per-step instructions."""
     from hil.boards import BOARDS
     from tiltctl.app import hil_run
     traj = trajectory.maneuver(5)
     model, gen = _gens(ctx)["lstm"]
-    budgets, checks = {}, []
+    runs, budgets, checks = {}, {}, []
     for board in (t for t in BOARDS if t != "m4f"):
-        art = hil_run.ControllerArtefact(gen=gen, mil_model=model)
-        spec = hil_run.HilSpec(target=board, controller=art, flight=hil_run.Flight(traj, _hil_dur(ctx), Challenges(), 1),
-                               tlog=ctx.out / "hil" / f"lstm_{board}_nominal.tlog", keep_result=True)
-        r = hil_run.run(spec, progress_print=False)
-        bb = hil_run.budget_of_run(gen, str(model), r.pop("_lockstep"), r["bit_exact"], BOARDS[board].budget,
-                                   None, traj.name, target=board)
-        bb["steps_per_s"] = r["steps_per_s"]
-        budgets[board] = bb
-        checks.append(check(f"LSTM PDP, nominal: PIL-{board} bit-exact with SIL (w, beta, status)",
-                            r["verdict"]["holds"] is True, "; ".join(r["verdict"]["failed"]) or "holds"))
-        checks.append(check(f"budget ({Path(bb['budget_file']).name}) of the LSTM PDP firmware on {board}", bb["ok"],
-                            ", ".join(bb["failed"]) or "every figure within its limit"))
-    return {"budgets": budgets, "checks": checks}
+        for label in ("nominal", "challenged"):
+            art = hil_run.ControllerArtefact(gen=gen, mil_model=model)
+            ch = Challenges() if label == "nominal" else Challenges.parse(None, all_on=True)
+            spec = hil_run.HilSpec(target=board, controller=art, flight=hil_run.Flight(traj, _hil_dur(ctx), ch, 1),
+                                   tlog=ctx.out / "hil" / f"lstm_{board}_{label}.tlog", keep_result=True)
+            r = hil_run.run(spec, progress_print=False)
+            lockstep = r.pop("_lockstep")
+            runs[f"lstm_{board}_{label}"] = {k: v for k, v in r.items() if k not in ("link_status",)}
+            checks.append(check(f"LSTM PDP, {label}: PIL-{board} bit-exact with SIL (w, beta, status)",
+                                r["verdict"]["holds"] is True, "; ".join(r["verdict"]["failed"]) or "holds"))
+            if label != "nominal":
+                continue
+            bb = hil_run.budget_of_run(gen, str(model), lockstep, r["bit_exact"], BOARDS[board].budget,
+                                       None, traj.name, target=board)
+            bb["steps_per_s"] = r["steps_per_s"]
+            budgets[board] = bb
+            checks.append(check(f"budget ({Path(bb['budget_file']).name}) of the LSTM PDP firmware on {board}",
+                                bb["ok"], ", ".join(bb["failed"]) or "every figure within its limit"))
+    return {"runs": runs, "budgets": budgets, "checks": checks}
 
 
 def part_profile(ctx: Context, arch: str) -> dict:
@@ -359,9 +363,9 @@ def merge_codegen_hil(ctx: Context, parts: dict) -> dict:
     nominal, challenged, boards = parts["levels-nominal"], parts["levels-challenged"], parts["boards"]
     profile = {"LSTM PDP": parts["profile-lstm"], "MLP PDP": parts["profile-mlp"]}
     plot_profile(profile, ctx.out / "m4f_step_profile.png")
-    return {"runs": {**nominal["runs"], **challenged["runs"]}, "manifest": parts["export"]["manifest"],
+    return {"runs": {**nominal["runs"], **challenged["runs"], **boards["runs"]}, "manifest": parts["export"]["manifest"],
             "budget": nominal["budget"], "budgets": {"m4f": nominal["budget"], **boards["budgets"]}, "profile": profile,
-            "duration_s": _hil_dur(ctx, full=True), "qemu_other_s": _hil_dur(ctx), "budget_figure": "m4f_step_instructions.png",
+            "duration_s": _hil_dur(ctx), "budget_figure": "m4f_step_instructions.png",
             "profile_figure": "m4f_step_profile.png",
             "checks": nominal["checks"] + challenged["checks"] + boards["checks"]}
 
@@ -392,7 +396,7 @@ def stages(quick: bool = False) -> list:
         Stage("codegen_hil", (Part("export", part_export, after=("train_pdp",), est=20),
                               *(Part(f"levels-{lab}", part_hil_levels, {"label": lab}, after=("codegen_hil.export",),
                                      est={"nominal": 90, "challenged": 45}[lab]) for lab in ("nominal", "challenged")),
-                              Part("boards", part_hil_boards, after=("codegen_hil.export",), est=80),
+                              Part("boards", part_hil_boards, after=("codegen_hil.export",), est=60),
                               *(Part(f"profile-{a}", part_profile, {"arch": a}, after=("codegen_hil.export",), est=40)
                                 for a in ("lstm", "mlp"))), merge_codegen_hil),
     ]
