@@ -11,7 +11,8 @@ asserted anywhere) -- each ``*_ratio`` is the figure divided by its baseline, bo
 * SIL: steps/s of the exported controller C in-process (``hil.sil.run_sil`` against
   ``hil.plant_link.PlantLink``, challenged plant) against MIL of the same controller and scenario.
 * PIL: steps/s of the host firmware over a pty and of the Cortex-M4F firmware under QEMU (-icount)
-  over its UART, lockstep (``hil.targets.run_target``), against SIL; bit-exactness is reported too.
+  on its default byte path (the semihosting link, hil/boards.py), lockstep (``hil.targets.run_target``),
+  against SIL; bit-exactness is reported too.
 * nets: microseconds per inference, batch 1, called from Python once per call, of the generated C
   (ctypes, pointers bound once), onnxruntime (one thread) and torch (one thread, no_grad), for the a-
   and G-nets of the trained PDP models; ratios are onnxruntime / C and torch / C.
