@@ -84,10 +84,11 @@ def sleep_jitter(period_s: float = 1e-3, n: int = 5000, busy_tail_s: float = 0.0
 
 def spin_stalls(seconds: float = 5.0, clock=time.perf_counter) -> dict:
     """A loop that never sleeps, reading the clock as fast as it can: every gap between two reads
-    is time the CPU was taken from it (an interrupt, a kernel thread, or the hypervisor running
-    another guest on this vCPU). Under SCHED_FIFO on a pinned CPU the guest's scheduler has no say,
-    so a gap over a period means no user-space loop here can hold that period: the floor under the
-    real-time mode's deadline misses. Gap counts beyond 0.1, 0.5 and 1 ms, the largest in ms."""
+    is time the CPU was taken from it (an interrupt, another task, or the hypervisor running
+    something else on this virtual CPU). Gap counts beyond 0.1, 0.5 and 1 ms, the largest in ms.
+    Run it under CFS (pinned or not): under SCHED_FIFO the kernel's RT throttling
+    (``rt_throttling()``) stops a task that never sleeps for the rest of each period, 50 ms a second
+    by default, and that is what the probe would count."""
     import gc
     gc_was = gc.isenabled()
     gc.disable()
@@ -111,8 +112,22 @@ def spin_stalls(seconds: float = 5.0, clock=time.perf_counter) -> dict:
             "over_1_ms": counts[2], "max_ms": largest * 1e3}
 
 
+def rt_throttling() -> dict:
+    """The kernel's RT throttling: SCHED_FIFO tasks together get ``runtime_us`` of every
+    ``period_us`` on a CPU (-1: unlimited); a task that never sleeps is stopped for the rest."""
+    def read(name: str) -> int | None:
+        try:
+            return int(open(f"/proc/sys/kernel/{name}").read())
+        except (OSError, ValueError):
+            return None
+    runtime, period = read("sched_rt_runtime_us"), read("sched_rt_period_us")
+    stop = None if runtime is None or period is None or runtime < 0 else (period - runtime) / 1e3
+    return {"runtime_us": runtime, "period_us": period, "stopped_ms_per_period": stop}
+
+
 CONFIGS = {   # name: (SCHED_FIFO priority or 0, pinned CPU or None, mlockall, busy tail in s)
     "cfs": (0, None, False, 0.0),
+    **{f"cfs+cpu{c}": (0, c, False, 0.0) for c in sorted(os.sched_getaffinity(0))},
     "cfs+tail": (0, None, False, 3e-4),
     "fifo": (50, None, False, 0.0),
     "fifo+mlock": (50, None, True, 0.0),
@@ -125,6 +140,8 @@ def _one(config: str, seconds: float, spin: bool = False) -> dict:
     prio, cpu, lock, tail = CONFIGS[config]
     if prio:
         apply(prio, cpu, lock)
+    elif cpu is not None:
+        os.sched_setaffinity(0, {cpu})
     if spin:
         return {"config": config, **spin_stalls(seconds)}
     return {"config": config, **sleep_jitter(1e-3, int(seconds * 1000), tail)}
@@ -159,6 +176,11 @@ def main(argv=None) -> int:
             continue
         rows.append({**json.loads(p.stdout.strip().splitlines()[-1]), "load_1min": load})
     if args.spin:
+        thr = rt_throttling()
+        if thr["stopped_ms_per_period"]:
+            print(f"RT throttling on (kernel.sched_rt_runtime_us = {thr['runtime_us']} of {thr['period_us']}): a "
+                  f"SCHED_FIFO loop that never sleeps is stopped {thr['stopped_ms_per_period']:g} ms each period; "
+                  "the fifo rows count that, the cfs rows what the machine takes")
         print(f"{'config':22s} {'s':>5s} {'reads':>10s} {'>0.1ms':>7s} {'>0.5ms':>7s} {'>1ms':>5s} {'max ms':>7s} {'load':>5s}")
         for r in rows:
             print(f"{r['config']:22s} error: {r['error']}" if "error" in r else

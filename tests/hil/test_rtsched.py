@@ -82,3 +82,11 @@ def test_spin_stalls_counts_the_gaps_a_busy_loop_sees():
     r = rtsched.spin_stalls(0.004, clock=clock)
     assert (r["over_0.1_ms"], r["over_0.5_ms"], r["over_1_ms"]) == (2, 1, 1)
     assert abs(r["max_ms"] - 2.0) < 1e-9 and r["reads"] > 100
+
+
+def test_rt_throttling_reads_the_kernel_s_budget():
+    thr = rtsched.rt_throttling()
+    runtime = int(open("/proc/sys/kernel/sched_rt_runtime_us").read())
+    period = int(open("/proc/sys/kernel/sched_rt_period_us").read())
+    assert (thr["runtime_us"], thr["period_us"]) == (runtime, period)
+    assert thr["stopped_ms_per_period"] == (None if runtime < 0 else (period - runtime) / 1e3)
