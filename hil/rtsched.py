@@ -82,33 +82,40 @@ def sleep_jitter(period_s: float = 1e-3, n: int = 5000, busy_tail_s: float = 0.0
             **{f"over_{f:g}_period": int((late > f * period_s).sum()) for f in (0.1, 0.5, 1.0)}}
 
 
-def spin_stalls(seconds: float = 5.0, clock=time.perf_counter) -> dict:
+def spin_stalls(seconds: float = 5.0, clock=time.perf_counter, burst_s: float | None = None,
+                rest_s: float = 0.2, sleep=time.sleep) -> dict:
     """A loop that never sleeps, reading the clock as fast as it can: every gap between two reads
     is time the CPU was taken from it (an interrupt, another task, or the hypervisor running
-    something else on this virtual CPU). Gap counts beyond 0.1, 0.5 and 1 ms, the largest in ms.
-    Run it under CFS (pinned or not): under SCHED_FIFO the kernel's RT throttling
-    (``rt_throttling()``) stops a task that never sleeps for the rest of each period, 50 ms a second
-    by default, and that is what the probe would count."""
+    something else on this virtual CPU). Gap counts beyond 0.1, 0.5 and 1 ms, the largest in ms,
+    over ``seconds`` of spinning. Under SCHED_FIFO the kernel's RT throttling (``rt_throttling()``)
+    stops a task that never sleeps for the rest of each period (50 ms a second by default): give
+    ``burst_s`` below the RT budget and the probe spins in bursts of it with ``rest_s`` of sleep
+    between them (not measured), so a FIFO probe sees only what even SCHED_FIFO cannot hold off."""
     import gc
     gc_was = gc.isenabled()
     gc.disable()
     try:
-        counts, largest, reads = [0, 0, 0], 0.0, 0
-        start = last = clock()
-        while last - start < seconds:
-            now = clock()
-            gap = now - last
-            if gap > 1e-4:
-                counts[0] += 1
-                counts[1] += gap > 5e-4
-                counts[2] += gap > 1e-3
-                largest = max(largest, gap)
-            last = now
-            reads += 1
+        counts, largest, reads, spun = [0, 0, 0], 0.0, 0, 0.0
+        while spun < seconds:
+            burst = min(seconds - spun, burst_s or seconds)
+            start = last = clock()
+            while last - start < burst:
+                now = clock()
+                gap = now - last
+                if gap > 1e-4:
+                    counts[0] += 1
+                    counts[1] += gap > 5e-4
+                    counts[2] += gap > 1e-3
+                    largest = max(largest, gap)
+                last = now
+                reads += 1
+            spun += last - start
+            if spun < seconds:
+                sleep(rest_s)
     finally:
         if gc_was:
             gc.enable()
-    return {"seconds": seconds, "reads": reads, "over_0.1_ms": counts[0], "over_0.5_ms": counts[1],
+    return {"seconds": spun, "burst_s": burst_s, "reads": reads, "over_0.1_ms": counts[0], "over_0.5_ms": counts[1],
             "over_1_ms": counts[2], "max_ms": largest * 1e3}
 
 
@@ -143,7 +150,9 @@ def _one(config: str, seconds: float, spin: bool = False) -> dict:
     elif cpu is not None:
         os.sched_setaffinity(0, {cpu})
     if spin:
-        return {"config": config, **spin_stalls(seconds)}
+        thr = rt_throttling()
+        budget_s = None if not prio or thr["stopped_ms_per_period"] is None else thr["runtime_us"] / 1e6
+        return {"config": config, **spin_stalls(seconds, burst_s=None if budget_s is None else 0.8 * budget_s)}
     return {"config": config, **sleep_jitter(1e-3, int(seconds * 1000), tail)}
 
 
@@ -160,27 +169,44 @@ def main(argv=None) -> int:
     ap.add_argument("--spin", action="store_true",
                     help="instead of the sleeping 1 kHz loop, a loop that never sleeps (spin_stalls): the gaps "
                          "in which the CPU was taken from it, the floor under any loop's lateness (a +tail "
-                         "configuration is the same as its plain one here)")
+                         "configuration is the same as its plain one here; a fifo one spins in bursts below the "
+                         "RT throttling budget)")
+    ap.add_argument("--parallel", action="store_true",
+                    help="run the configurations at the same time (e.g. one pinned probe per CPU, as the "
+                         "harness and the firmware are), not one after another")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.one:
         print(json.dumps(_one(args.one, args.seconds, args.spin)))
         return 0
     rows = []
-    for c in args.configs:
-        load = os.getloadavg()[0]
-        p = subprocess.run([sys.executable, "-m", "hil.rtsched", "--one", c, "--seconds", str(args.seconds),
-                            *(["--spin"] if args.spin else [])], capture_output=True, text=True)
+
+    def start(c: str):
+        return subprocess.Popen([sys.executable, "-m", "hil.rtsched", "--one", c, "--seconds", str(args.seconds),
+                                 *(["--spin"] if args.spin else [])], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True)
+
+    def finish(c: str, p, load: float) -> None:
+        out, err = p.communicate()
         if p.returncode != 0:
-            rows.append({"config": c, "error": p.stderr.strip().splitlines()[-1] if p.stderr.strip() else p.returncode})
-            continue
-        rows.append({**json.loads(p.stdout.strip().splitlines()[-1]), "load_1min": load})
+            rows.append({"config": c, "error": err.strip().splitlines()[-1] if err.strip() else p.returncode})
+        else:
+            rows.append({**json.loads(out.strip().splitlines()[-1]), "load_1min": load})
+
+    if args.parallel:
+        load = os.getloadavg()[0]
+        for c, p in [(c, start(c)) for c in args.configs]:
+            finish(c, p, load)
+    else:
+        for c in args.configs:
+            load = os.getloadavg()[0]
+            finish(c, start(c), load)
     if args.spin:
         thr = rt_throttling()
         if thr["stopped_ms_per_period"]:
             print(f"RT throttling on (kernel.sched_rt_runtime_us = {thr['runtime_us']} of {thr['period_us']}): a "
-                  f"SCHED_FIFO loop that never sleeps is stopped {thr['stopped_ms_per_period']:g} ms each period; "
-                  "the fifo rows count that, the cfs rows what the machine takes")
+                  f"SCHED_FIFO loop that never sleeps would be stopped {thr['stopped_ms_per_period']:g} ms each "
+                  "period, so the fifo rows spin in bursts of 0.8 x the budget (rests not measured)")
         print(f"{'config':22s} {'s':>5s} {'reads':>10s} {'>0.1ms':>7s} {'>0.5ms':>7s} {'>1ms':>5s} {'max ms':>7s} {'load':>5s}")
         for r in rows:
             print(f"{r['config']:22s} error: {r['error']}" if "error" in r else

@@ -90,3 +90,19 @@ def test_rt_throttling_reads_the_kernel_s_budget():
     period = int(open("/proc/sys/kernel/sched_rt_period_us").read())
     assert (thr["runtime_us"], thr["period_us"]) == (runtime, period)
     assert thr["stopped_ms_per_period"] == (None if runtime < 0 else (period - runtime) / 1e3)
+
+
+def test_spin_stalls_in_bursts_measures_only_the_bursts():
+    """Bursts below the RT budget: the rests between them (the sleeps) are not counted as gaps."""
+    t, slept = [0.0], []
+
+    def clock():
+        t[0] += 1e-5
+        return t[0]
+
+    def sleep(s):
+        slept.append(s)
+        t[0] += s
+
+    r = rtsched.spin_stalls(0.05, clock=clock, burst_s=0.02, rest_s=0.2, sleep=sleep)
+    assert slept == [0.2, 0.2] and r["over_0.1_ms"] == 0 and abs(r["seconds"] - 0.05) < 1e-4
