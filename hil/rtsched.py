@@ -87,15 +87,18 @@ def spin_stalls(seconds: float = 5.0, clock=time.perf_counter, burst_s: float | 
     """A loop that never sleeps, reading the clock as fast as it can: every gap between two reads
     is time the CPU was taken from it (an interrupt, another task, or the hypervisor running
     something else on this virtual CPU). Gap counts beyond 0.1, 0.5 and 1 ms, the largest in ms,
-    over ``seconds`` of spinning. Under SCHED_FIFO the kernel's RT throttling (``rt_throttling()``)
-    stops a task that never sleeps for the rest of each period (50 ms a second by default): give
-    ``burst_s`` below the RT budget and the probe spins in bursts of it with ``rest_s`` of sleep
-    between them (not measured), so a FIFO probe sees only what even SCHED_FIFO cannot hold off."""
+    over ``seconds`` of spinning, and the share of that time taken in gaps beyond 0.1 ms
+    (``taken_fraction``: a 1 kHz loop that needs this CPU at a random instant finds it taken about
+    that often, so it estimates that loop's misses per period). Under SCHED_FIFO the kernel's RT
+    throttling (``rt_throttling()``) stops a task that never sleeps for the rest of each period
+    (50 ms a second by default): give ``burst_s`` below the RT budget and the probe spins in bursts
+    of it with ``rest_s`` of sleep between them (not measured), so a FIFO probe sees only what even
+    SCHED_FIFO cannot hold off."""
     import gc
     gc_was = gc.isenabled()
     gc.disable()
     try:
-        counts, largest, reads, spun = [0, 0, 0], 0.0, 0, 0.0
+        counts, largest, reads, spun, taken = [0, 0, 0], 0.0, 0, 0.0, 0.0
         while spun < seconds:
             burst = min(seconds - spun, burst_s or seconds)
             start = last = clock()
@@ -107,6 +110,7 @@ def spin_stalls(seconds: float = 5.0, clock=time.perf_counter, burst_s: float | 
                     counts[1] += gap > 5e-4
                     counts[2] += gap > 1e-3
                     largest = max(largest, gap)
+                    taken += gap
                 last = now
                 reads += 1
             spun += last - start
@@ -116,7 +120,8 @@ def spin_stalls(seconds: float = 5.0, clock=time.perf_counter, burst_s: float | 
         if gc_was:
             gc.enable()
     return {"seconds": spun, "burst_s": burst_s, "reads": reads, "over_0.1_ms": counts[0], "over_0.5_ms": counts[1],
-            "over_1_ms": counts[2], "max_ms": largest * 1e3}
+            "over_1_ms": counts[2], "max_ms": largest * 1e3,
+            "taken_ms": taken * 1e3, "taken_fraction": taken / spun if spun else 0.0}
 
 
 def rt_throttling() -> dict:
@@ -207,11 +212,11 @@ def main(argv=None) -> int:
             print(f"RT throttling on (kernel.sched_rt_runtime_us = {thr['runtime_us']} of {thr['period_us']}): a "
                   f"SCHED_FIFO loop that never sleeps would be stopped {thr['stopped_ms_per_period']:g} ms each "
                   "period, so the fifo rows spin in bursts of 0.8 x the budget (rests not measured)")
-        print(f"{'config':22s} {'s':>5s} {'reads':>10s} {'>0.1ms':>7s} {'>0.5ms':>7s} {'>1ms':>5s} {'max ms':>7s} {'load':>5s}")
+        print(f"{'config':22s} {'s':>5s} {'reads':>10s} {'>0.1ms':>7s} {'>0.5ms':>7s} {'>1ms':>5s} {'max ms':>7s} {'taken%':>7s} {'load':>5s}")
         for r in rows:
             print(f"{r['config']:22s} error: {r['error']}" if "error" in r else
                   f"{r['config']:22s} {r['seconds']:5g} {r['reads']:10d} {r['over_0.1_ms']:7d} {r['over_0.5_ms']:7d} "
-                  f"{r['over_1_ms']:5d} {r['max_ms']:7.3f} {r['load_1min']:5.2f}")
+                  f"{r['over_1_ms']:5d} {r['max_ms']:7.3f} {100 * r['taken_fraction']:7.3f} {r['load_1min']:5.2f}")
         return 0
     print(f"{'config':22s} {'n':>6s} {'p50 ms':>7s} {'p99':>7s} {'p99.9':>7s} {'max':>7s} {'>0.1T':>6s} "
           f"{'>0.5T':>6s} {'>1T':>5s} {'load':>5s}")

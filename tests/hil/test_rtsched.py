@@ -82,6 +82,7 @@ def test_spin_stalls_counts_the_gaps_a_busy_loop_sees():
     r = rtsched.spin_stalls(0.004, clock=clock)
     assert (r["over_0.1_ms"], r["over_0.5_ms"], r["over_1_ms"]) == (2, 1, 1)
     assert abs(r["max_ms"] - 2.0) < 1e-9 and r["reads"] > 100
+    assert abs(r["taken_ms"] - 2.3) < 1e-9 and abs(r["taken_fraction"] - 2.3e-3 / r["seconds"]) < 1e-12
 
 
 def test_rt_throttling_reads_the_kernel_s_budget():
