@@ -39,7 +39,7 @@ def test_simulate_json_contract(tmp_path):
     (["simulate", "--duration", "-1"], "positive"),
     (["simulate", "--seed", "x"], "whole number"),
     (["simulate", "--challenge", "gust"], "unknown challenge 'gust'"),
-    (["simulate", "--trajectory", "/nonexistent.json"], "file not found"),
+    (["simulate", "--trajectory", "/nonexistent.json"], "no such trajectory file"),
     (["simulate", "--controller", "smc", "--net", "mlp"], "--net applies"),
     (["simulate", "--controller", "neural-smc", "--model", "/nonexistent-model"], "nonexistent-model"),
 ])

@@ -62,9 +62,12 @@ def test_bad_files_name_the_field(tmp_path, doc, field):
 
 
 def test_missing_and_corrupt_files(tmp_path):
-    with pytest.raises(TrajectoryError, match="not found"):
+    with pytest.raises(TrajectoryError, match="no such trajectory file"):
         trajectory.load(tmp_path / "nope.json")
     f = tmp_path / "c.json"
     f.write_text("{ broken")
-    with pytest.raises(TrajectoryError, match="not valid JSON"):
+    with pytest.raises(TrajectoryError, match="not JSON: .* line 1 column 3"):
+        trajectory.load(f)
+    f.write_bytes(b"\xff\xfe{}")
+    with pytest.raises(TrajectoryError, match="not a UTF-8 text file"):
         trajectory.load(f)

@@ -7,11 +7,11 @@ comes from a JSON file (format in README.md, "Trajectory files").
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
-from pathlib import Path
 
 import numpy as np
+
+from tiltctl.common.fileio import read_json
 
 AXES = ("X", "Y", "Z", "phi", "theta", "psi")
 ANGLE_AXES = ("phi", "theta", "psi")
@@ -89,16 +89,7 @@ def maneuver(n: int) -> Sinusoid:
 
 def load(path) -> Sinusoid:
     """Read a trajectory JSON file; every problem is named by its field."""
-    path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise TrajectoryError(f"{path}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise TrajectoryError(f"{path}: cannot read ({exc})") from None
-    except json.JSONDecodeError as exc:
-        raise TrajectoryError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
-    return from_dict(doc, source=str(path))
+    return from_dict(read_json(path, "trajectory file", TrajectoryError), source=str(path))
 
 
 def from_dict(doc, source: str = "trajectory") -> Sinusoid:
@@ -206,7 +197,6 @@ class Envelope:
 
     @classmethod
     def load(cls, path) -> "Envelope":
-        from tiltctl.common.fileio import read_json
         return cls.from_dict(read_json(path, "envelope file", TrajectoryError), str(path))
 
 
