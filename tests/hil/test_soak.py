@@ -69,6 +69,36 @@ def test_soak_memory_growth_fails(exact, monkeypatch, leak, field):
     assert len(r["verdict"]["failed"]) == 1 and "grew by" in r["verdict"]["failed"][0]
 
 
+def test_soak_blocks_growth_seen_past_a_full_collection(exact, monkeypatch):
+    """Garbage left by what ran before the soak (cycles, 300,000 blocks), then a full collection in
+    the middle of the flight: it must not hide the 40 small lists a step kept (~216,000 blocks), as it
+    did when a test file earlier in the same pytest worker had left its garbage behind."""
+    import gc
+
+    kept, real = [], soak.StepChecker.__call__
+
+    def leaky(self, k, out):
+        kept.append([[float(len("ab")), 2.5] for _ in range(40)])
+        if k == 1500:
+            gc.collect()
+        return real(self, k, out)
+
+    monkeypatch.setattr(soak.StepChecker, "__call__", leaky)
+    gc.disable()                 # so the garbage is still there when the soak starts
+    try:
+        for _ in range(100_000):
+            a, b = [], []        # a list, its items array, a cycle: ~3 blocks
+            a.append(b)
+            b.append(a)
+        del a, b
+        spec = soak.SoakSpec(ControllerArtefact(gen=exact), Flight(maneuver(1), 3.0), fault_rate=0.01,
+                             sample_every=250)
+        r = soak.run_soak(spec, progress=False)
+    finally:
+        gc.enable()
+    assert r["memory"]["harness_blocks"]["flat"] is False and r["exit_status"] == 1, r["memory"]["harness_blocks"]
+
+
 @pytest.mark.parametrize("seed", [2, 7])
 def test_folded_counts_equal_the_unfolded(exact, monkeypatch, seed):
     """The injector folds its per-step records into counters every FOLD_EVERY steps; folding every 7

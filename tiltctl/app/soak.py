@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import ctypes
 import dataclasses
+import gc
 import os
 import sys
 import time
@@ -165,6 +166,9 @@ def run_soak(spec: SoakSpec, progress: bool = True) -> dict:
         if k % 1000 == 999:
             bar.update(1000)
 
+    # What ran before the soak may have left garbage: collected now, a full collection during the
+    # flight cannot free it and hide a growth of live blocks behind the drop.
+    gc.collect()
     t0 = time.perf_counter()
     with transport:
         link = Link(transport, None)
