@@ -625,7 +625,7 @@ def test_prescaled_table_kernels_equal_the_table_kernels_bitwise(vlib):
     x = np.concatenate([x, -x])
     for name, scaled, s in (("tilt_tanhf_table", "tilt_tanhf_table32_inline", 32.0),
                             ("tilt_sigmoidf_table", "tilt_sigmoidf_table16_inline", 16.0)):
-        with np.errstate(over="ignore"):
+        with np.errstate(over="ignore", invalid="ignore"):  # the random bits hold signalling NaNs
             y = (x * np.float32(s)).astype(np.float32)
         keep = np.isfinite(y) | ~np.isfinite(x)
         assert np.array_equal(vlib.call1(scaled, y[keep]).view(np.uint32), vlib.call1(name, x[keep]).view(np.uint32)), name
