@@ -1,7 +1,8 @@
 # firmware_c/Makefile — the one build entry for the HIL firmware.
 #
 #   make -C firmware_c host GEN_DIR=/abs/path/to/controller  -> $(BUILD_DIR)/host/tiltfw-host
-#   make -C firmware_c <board> GEN_DIR=...                   -> $(BUILD_DIR)/<board>/tiltfw.{elf,bin,hex}
+#   make -C firmware_c <board> GEN_DIR=...                   -> $(BUILD_DIR)/<board>/tiltfw.elf
+#                                                              (f405, the flashed board: also .bin, .hex)
 #
 # Bare-metal boards (BOARDS below; each also writes tiltfw.map and link.log):
 #   m4f        Cortex-M4F on QEMU mps2-an386 (the lockstep HIL build: the board clock stands still
@@ -156,8 +157,12 @@ $(1)/obj/$(basename $(notdir $(2))).o: $(2) $(1)/.flags $(4)
 	$(3) -c $$< -o $$@
 endef
 
-# The firmware of one board: $(BUILD_DIR)/<board>/tiltfw.elf, .bin (raw, from the flash origin) and
-# .hex (Intel HEX, with addresses): the .elf for a debugger, the others for flashing tools.
+# The firmware of one board: $(BUILD_DIR)/<board>/tiltfw.elf, and for a board a user flashes
+# (FLASHED_BOARDS) .bin (raw, from the flash origin) and .hex (Intel HEX, with addresses) for the
+# flashing tools. The emulator-only builds get no flashable image: a semihosting build would fault
+# on silicon, and the QEMU link of the F405 has no CCM.
+FLASHED_BOARDS := f405
+board_images = $(BUILD_DIR)/$(1)/tiltfw.elf $(if $(filter $(1),$(FLASHED_BOARDS)),$(BUILD_DIR)/$(1)/tiltfw.bin $(BUILD_DIR)/$(1)/tiltfw.hex)
 define board_firmware
 $(1)_SRCS := $$(FW_SRCS) $$($(1)_BASE) $$($(1)_HOOKS)
 $(1)_OUT  := $$(BUILD_DIR)/$(1)
@@ -172,7 +177,8 @@ $$($(1)_OUT)/tiltfw.bin: $$($(1)_OUT)/tiltfw.elf
 $$($(1)_OUT)/tiltfw.hex: $$($(1)_OUT)/tiltfw.elf
 	$$(OBJCOPY) -O ihex $$< $$@
 .PHONY: $(1)
-$(1): $$($(1)_OUT)/tiltfw.elf $$($(1)_OUT)/tiltfw.bin $$($(1)_OUT)/tiltfw.hex
+$(1): $$(call board_images,$(1))
+	@$$(if $$(filter $(1),$$(FLASHED_BOARDS)),:,rm -f $$($(1)_OUT)/tiltfw.bin $$($(1)_OUT)/tiltfw.hex)
 -include $$($(1)_OBJS:.o=.d)
 endef
 $(foreach b,$(BOARDS),$(eval $(call board_firmware,$(b))))

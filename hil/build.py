@@ -1,7 +1,7 @@
 """Build the HIL firmware through firmware_c/Makefile (the one build entry) and return its path.
 
     build_firmware("host", gen_dir)  -> build/fw/<key>/host/tiltfw-host
-    build_firmware("m4f", gen_dir)   -> build/fw/<key>/m4f/tiltfw.elf (and .bin, .hex beside it)
+    build_firmware("m4f", gen_dir)   -> build/fw/<key>/m4f/tiltfw.elf (f405: .bin, .hex beside it)
 
 Bare-metal builds (firmware_c/Makefile's BOARDS): m4f, m4f-rt (QEMU mps2-an386), m7 (mps2-an500),
 f405 (the STM32F405 flash image), f405-qemu (the same for QEMU's netduinoplus2), and each QEMU

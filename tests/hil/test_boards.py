@@ -145,6 +145,19 @@ def test_f405_flash_and_qemu_images_same_sections_ccm_where_documented(exact_gen
     assert binary[:4] == (CCM[0] + fl[".stack"][0]).to_bytes(4, "little"), "initial SP is not the CCM stack top"
 
 
+def test_only_the_flashed_board_gets_flashable_images(exact_gen):
+    """f405 gets .bin and .hex; the emulator-only builds only their .elf (a semihosting image faults
+    on silicon, the QEMU link of the F405 has no CCM), an earlier build's images removed."""
+    for build in ("f405", "f405-qemu", "f405-semihost", "m7-semihost"):
+        elf = build_firmware(build, exact_gen)
+        if build != "f405":                          # as a build before this rule left them
+            for suffix in (".bin", ".hex"):
+                elf.with_suffix(suffix).write_bytes(b"stale")
+            elf = build_firmware(build, exact_gen)
+        images = {p.suffix for p in elf.parent.glob("tiltfw.*")} & {".bin", ".hex"}
+        assert images == ({".bin", ".hex"} if build == "f405" else set()), (build, images)
+
+
 # ---- the M7: float32 only ------------------------------------------------------------------------------
 
 def f64_instructions(elf: Path) -> list[str]:
