@@ -87,9 +87,9 @@ def spin_stalls(seconds: float = 5.0, clock=time.perf_counter, burst_s: float | 
     """A loop that never sleeps, reading the clock as fast as it can: every gap between two reads
     is time the CPU was taken from it (an interrupt, another task, or the hypervisor running
     something else on this virtual CPU). Gap counts beyond 0.1, 0.5 and 1 ms, the largest in ms,
-    over ``seconds`` of spinning, and the share of that time taken in gaps beyond 0.1 ms
-    (``taken_fraction``: a 1 kHz loop that needs this CPU at a random instant finds it taken about
-    that often, so it estimates that loop's misses per period). Under SCHED_FIFO the kernel's RT
+    over ``seconds`` of spinning; the share of that time taken in gaps beyond 0.1 ms
+    (``taken_fraction``) and in gaps beyond 1 ms (``taken_over_1_ms_fraction``: a 1 kHz loop loses
+    about one period per millisecond of those, so it estimates that loop's misses). Under SCHED_FIFO the kernel's RT
     throttling (``rt_throttling()``) stops a task that never sleeps for the rest of each period
     (50 ms a second by default): give ``burst_s`` below the RT budget and the probe spins in bursts
     of it with ``rest_s`` of sleep between them (not measured), so a FIFO probe sees only what even
@@ -98,7 +98,7 @@ def spin_stalls(seconds: float = 5.0, clock=time.perf_counter, burst_s: float | 
     gc_was = gc.isenabled()
     gc.disable()
     try:
-        counts, largest, reads, spun, taken = [0, 0, 0], 0.0, 0, 0.0, 0.0
+        counts, largest, reads, spun, taken, taken_1ms = [0, 0, 0], 0.0, 0, 0.0, 0.0, 0.0
         while spun < seconds:
             burst = min(seconds - spun, burst_s or seconds)
             start = last = clock()
@@ -111,6 +111,7 @@ def spin_stalls(seconds: float = 5.0, clock=time.perf_counter, burst_s: float | 
                     counts[2] += gap > 1e-3
                     largest = max(largest, gap)
                     taken += gap
+                    taken_1ms += gap if gap > 1e-3 else 0.0
                 last = now
                 reads += 1
             spun += last - start
@@ -121,7 +122,8 @@ def spin_stalls(seconds: float = 5.0, clock=time.perf_counter, burst_s: float | 
             gc.enable()
     return {"seconds": spun, "burst_s": burst_s, "reads": reads, "over_0.1_ms": counts[0], "over_0.5_ms": counts[1],
             "over_1_ms": counts[2], "max_ms": largest * 1e3,
-            "taken_ms": taken * 1e3, "taken_fraction": taken / spun if spun else 0.0}
+            "taken_ms": taken * 1e3, "taken_fraction": taken / spun if spun else 0.0,
+            "taken_over_1_ms_fraction": taken_1ms / spun if spun else 0.0}
 
 
 def rt_throttling() -> dict:
@@ -161,13 +163,61 @@ def _one(config: str, seconds: float, spin: bool = False) -> dict:
     return {"config": config, **sleep_jitter(1e-3, int(seconds * 1000), tail)}
 
 
+def run_probes(configs: list[str], seconds: float, spin: bool, parallel: bool) -> list[dict]:
+    """Each configuration in a child process of its own (so a SCHED_FIFO one leaves this process and
+    the next untouched), one after another or all at once; a row per configuration, with the load
+    average at its start, or its error."""
+    import json
+    import subprocess
+    import sys
+    rows = []
+
+    def start(c: str):
+        return subprocess.Popen([sys.executable, "-m", "hil.rtsched", "--one", c, "--seconds", str(seconds),
+                                 *(["--spin"] if spin else [])], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True)
+
+    def finish(c: str, p, load: float) -> None:
+        out, err = p.communicate()
+        if p.returncode != 0:
+            rows.append({"config": c, "error": err.strip().splitlines()[-1] if err.strip() else p.returncode})
+        else:
+            rows.append({**json.loads(out.strip().splitlines()[-1]), "load_1min": load})
+
+    if parallel:
+        load = os.getloadavg()[0]
+        for c, p in [(c, start(c)) for c in configs]:
+            finish(c, p, load)
+    else:
+        for c in configs:
+            load = os.getloadavg()[0]
+            finish(c, start(c), load)
+    return rows
+
+
+def machine_floor(seconds: float, fifo: bool, periods: int) -> dict:
+    """The spin probe on every CPU at once (SCHED_FIFO in bursts, or CFS, as the loop will run) just
+    before a real-time loop of 1 ms periods: how often each CPU was taken, and the misses that
+    predicts in ``periods`` periods. A gap of more than a period on either CPU (the harness's or the
+    target's) costs about one period per millisecond, shorter ones fit in the slack: the estimate is
+    the CPUs' summed share of time in gaps over 1 ms times the periods. Of the machine, not a verdict."""
+    cpus = sorted(os.sched_getaffinity(0))
+    rows = run_probes([f"{'fifo+mlock' if fifo else 'cfs'}+cpu{c}" for c in cpus], seconds, True, True)
+    bad = [r for r in rows if "error" in r]
+    if bad:
+        raise RtPermissionError(f"the machine probe failed on {bad[0]['config']}: {bad[0]['error']}")
+    keys = ("taken_fraction", "taken_over_1_ms_fraction", "over_1_ms", "max_ms")
+    per_cpu = [{"cpu": c, **{k: r[k] for k in keys}} for c, r in zip(cpus, rows)]
+    lost = sum(r["taken_over_1_ms_fraction"] for r in per_cpu)
+    return {"seconds": seconds, "policy": "SCHED_FIFO" if fifo else "CFS", "per_cpu": per_cpu,
+            "misses_estimate": round(lost * periods), "periods": periods}
+
+
 def main(argv=None) -> int:
     """Each configuration of CONFIGS in a child process of its own (so a SCHED_FIFO one leaves the
     next untouched): the 1 kHz loop's lateness distribution, with the load average beside it."""
     import argparse
     import json
-    import subprocess
-    import sys
     ap = argparse.ArgumentParser(description=main.__doc__)
     ap.add_argument("--seconds", type=float, default=5.0, help="per configuration (default 5)")
     ap.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
@@ -184,28 +234,7 @@ def main(argv=None) -> int:
     if args.one:
         print(json.dumps(_one(args.one, args.seconds, args.spin)))
         return 0
-    rows = []
-
-    def start(c: str):
-        return subprocess.Popen([sys.executable, "-m", "hil.rtsched", "--one", c, "--seconds", str(args.seconds),
-                                 *(["--spin"] if args.spin else [])], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                text=True)
-
-    def finish(c: str, p, load: float) -> None:
-        out, err = p.communicate()
-        if p.returncode != 0:
-            rows.append({"config": c, "error": err.strip().splitlines()[-1] if err.strip() else p.returncode})
-        else:
-            rows.append({**json.loads(out.strip().splitlines()[-1]), "load_1min": load})
-
-    if args.parallel:
-        load = os.getloadavg()[0]
-        for c, p in [(c, start(c)) for c in args.configs]:
-            finish(c, p, load)
-    else:
-        for c in args.configs:
-            load = os.getloadavg()[0]
-            finish(c, start(c), load)
+    rows = run_probes(args.configs, args.seconds, args.spin, args.parallel)
     if args.spin:
         thr = rt_throttling()
         if thr["stopped_ms_per_period"]:

@@ -83,6 +83,7 @@ def test_spin_stalls_counts_the_gaps_a_busy_loop_sees():
     assert (r["over_0.1_ms"], r["over_0.5_ms"], r["over_1_ms"]) == (2, 1, 1)
     assert abs(r["max_ms"] - 2.0) < 1e-9 and r["reads"] > 100
     assert abs(r["taken_ms"] - 2.3) < 1e-9 and abs(r["taken_fraction"] - 2.3e-3 / r["seconds"]) < 1e-12
+    assert abs(r["taken_over_1_ms_fraction"] - 2e-3 / r["seconds"]) < 1e-12      # the 2 ms gap only
 
 
 def test_rt_throttling_reads_the_kernel_s_budget():
@@ -107,3 +108,40 @@ def test_spin_stalls_in_bursts_measures_only_the_bursts():
 
     r = rtsched.spin_stalls(0.05, clock=clock, burst_s=0.02, rest_s=0.2, sleep=sleep)
     assert slept == [0.2, 0.2] and r["over_0.1_ms"] == 0 and abs(r["seconds"] - 0.05) < 1e-4
+
+
+def test_machine_floor_sums_the_cpus_time_in_gaps_over_a_period(monkeypatch):
+    """The estimate: the CPUs' summed share of time in gaps over 1 ms, times the periods; each CPU
+    probed with the loop's policy; a probe that failed is an error, not a zero."""
+    asked = []
+
+    def probes(configs, seconds, spin, parallel):
+        asked.append((configs, seconds, spin, parallel))
+        return [{"config": c, "taken_fraction": 0.02, "taken_over_1_ms_fraction": 0.001 * (i + 1), "over_1_ms": 3,
+                 "max_ms": 4.0} for i, c in enumerate(configs)]
+
+    monkeypatch.setattr(rtsched, "run_probes", probes)
+    cpus = sorted(os.sched_getaffinity(0))
+    f = rtsched.machine_floor(2.0, True, 100_000)
+    assert asked == [([f"fifo+mlock+cpu{c}" for c in cpus], 2.0, True, True)]
+    assert [c["cpu"] for c in f["per_cpu"]] == cpus and f["policy"] == "SCHED_FIFO"
+    assert f["misses_estimate"] == round(sum(0.001 * (i + 1) for i in range(len(cpus))) * 100_000)
+    rtsched.machine_floor(1.0, False, 10)
+    assert asked[-1][0] == [f"cfs+cpu{c}" for c in cpus]
+    monkeypatch.setattr(rtsched, "run_probes", lambda c, *a: [{"config": c[0], "error": "Operation not permitted"}])
+    with pytest.raises(rtsched.RtPermissionError, match="Operation not permitted"):
+        rtsched.machine_floor(1.0, True, 10)
+
+
+def test_probe_machine_reported_beside_the_run(exact_gen, capsys, monkeypatch):
+    """The real probe (0.3 s on every CPU) before a real run: in the result, not in the verdict;
+    misused, exit status 2."""
+    rt = ["--target", "host", "--gen", str(exact_gen), "--realtime", "--duration", "0.3"]
+    code, r, _ = cli_json(rt + ["--probe-machine", "0.3", "--max-deadline-misses", "300"], capsys, monkeypatch)
+    mp = r["realtime"]["machine_probe"]
+    assert code == 0 and r["bit_exact"] and mp["policy"] == "CFS" and mp["periods"] == 300
+    assert [c["cpu"] for c in mp["per_cpu"]] == sorted(os.sched_getaffinity(0))
+    assert all(0.0 <= c["taken_over_1_ms_fraction"] <= c["taken_fraction"] < 1.0 for c in mp["per_cpu"])
+    for bad in (["--target", "host", "--gen", str(exact_gen), "--probe-machine", "1"], rt + ["--probe-machine", "0"]):
+        code, _, err = cli_json(bad, capsys, monkeypatch)
+        assert code == 2 and "--probe-machine" in err, (bad, err)

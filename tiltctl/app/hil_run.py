@@ -82,6 +82,7 @@ class HilSpec:
     link: str | None = None                   # a QEMU board's byte path: semihost, uart (None: the board's default)
     rt_priority: int = 0                      # real time: SCHED_FIFO priority of the harness and target (0: off)
     rt_cpu: int | None = None                 # real time with rt_priority: the CPU both are pinned to
+    probe_machine_s: float = 0.0              # real time: seconds of hil.rtsched's spin probe first (0: none)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -221,6 +222,10 @@ def run(spec: HilSpec, progress_print: bool = True) -> dict:
     tlog = Path(spec.tlog) if spec.tlog else build_path("hil", f"{target}.tlog")
     if target != "sil":
         tlog.parent.mkdir(parents=True, exist_ok=True)
+    floor = None
+    if spec.realtime and spec.probe_machine_s > 0:
+        from hil.rtsched import machine_floor
+        floor = machine_floor(spec.probe_machine_s, bool(spec.rt_priority), fl.steps)
     t0 = time.perf_counter()
     out = run_target(target, gen, traj_dict(fl.trajectory), DT, fl.steps, make_plant, x0, xd0, port=spec.port,
                      baud=spec.baud, tlog_path=None if target == "sil" else tlog, fault_rate=spec.fault_rate,
@@ -233,6 +238,8 @@ def run(spec: HilSpec, progress_print: bool = True) -> dict:
     result = dict(out)
     if spec.realtime:
         result["realtime"]["max_deadline_misses"] = spec.max_deadline_misses
+        if floor is not None:
+            result["realtime"]["machine_probe"] = floor
         if spec.latency_plot:
             from tiltctl.app.plots import latency_figure
             latency_figure(res.extra["latency_s"], res.extra["deadline_miss"], DT, spec.latency_plot,
@@ -281,6 +288,14 @@ def _print_hil(result: dict, target: str) -> None:
             print("  scheduling: " + "; ".join(f"{who} {d['policy']} {d['priority']} on CPU {d['cpu']}"
                                                + (", memory locked" if d["memory_locked"] else "")
                                                for who, d in sched.items()))
+        mp = rt.get("machine_probe")
+        if mp:
+            print(f"  machine probe ({mp['seconds']:g} s spinning under {mp['policy']} just before, hil/rtsched.py): "
+                  + ", ".join(f"CPU {c['cpu']} taken {100 * c['taken_fraction']:.2f} % of the time, "
+                              f"{c['over_1_ms']} gaps over 1 ms ({100 * c['taken_over_1_ms_fraction']:.2f} %, max "
+                              f"{c['max_ms']:.1f} ms)" for c in mp["per_cpu"])
+                  + f"; the machine alone would cost about {mp['misses_estimate']} of {mp['periods']} periods "
+                    "(an estimate)")
         lb = rt.get("link_budget")
         if lb:
             print(f"  link at {lb['baud']} baud: {lb['bytes_per_period_each_way']:.1f} bytes per period each way; "

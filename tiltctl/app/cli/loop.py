@@ -42,6 +42,10 @@ def cmd_hil(args) -> dict:
         raise CliError(f"--baud: expected a positive rate, found {args.baud}")
     if (args.rt_priority or args.rt_cpu is not None) and not args.realtime:
         raise CliError("--rt-priority and --rt-cpu belong to --realtime")
+    if args.probe_machine is not None and not args.realtime:
+        raise CliError("--probe-machine belongs to --realtime")
+    if args.probe_machine is not None and not 0 < args.probe_machine <= 600:
+        raise CliError(f"--probe-machine: expected seconds in (0, 600], found {args.probe_machine}")
     if args.rt_cpu is not None and not args.rt_priority:
         raise CliError("--rt-cpu needs --rt-priority")
     if args.rt_priority and not 1 <= args.rt_priority <= 99:
@@ -61,7 +65,8 @@ def cmd_hil(args) -> dict:
                            firmware_gen=Path(test_fw) if test_fw else None, realtime=args.realtime,
                            max_deadline_misses=args.max_deadline_misses,
                            latency_plot=Path(args.latency_plot) if args.latency_plot else None,
-                           link=args.link, rt_priority=args.rt_priority, rt_cpu=args.rt_cpu)
+                           link=args.link, rt_priority=args.rt_priority, rt_cpu=args.rt_cpu,
+                           probe_machine_s=args.probe_machine or 0.0)
     return hil_run.run(spec, progress_print=not args.json)
 
 
@@ -125,6 +130,11 @@ def register(sub) -> None:
                         "N, 1-99, the target at N+1), pinned to one CPU, the harness's memory locked (needs root or "
                         "CAP_SYS_NICE and CAP_IPC_LOCK; refused: exit status 2 with the reason); default off")
     p.add_argument("--rt-cpu", type=int, metavar="C", help="with --rt-priority: the CPU (default the last one)")
+    p.add_argument("--probe-machine", type=float, metavar="S",
+                   help="with --realtime: first spin S seconds on every CPU at once (under SCHED_FIFO with "
+                        "--rt-priority, else CFS; python -m hil.rtsched --spin) and report how often each CPU was "
+                        "taken from it and the misses that predicts: the machine's floor under the run's misses, "
+                        "beside them (realtime.machine_probe); the verdict is the run's")
     p.add_argument("--link", choices=("semihost", "uart", "pty", "socket"),
                    help="the byte path. A QEMU board in lockstep: semihost (every QEMU board's default: the emulator-only link, "
                         "two host FIFOs through semihosting, a frame per trap; the same step code) or uart (the "
