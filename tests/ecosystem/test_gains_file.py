@@ -1,5 +1,6 @@
 """Gains without retraining (issue 17): `tiltctl simulate --gains` and `tiltctl export --gains` read the
 same checked JSON file; the exported C flies like the simulation of the same gains."""
+import hashlib
 import json
 
 import pytest
@@ -71,6 +72,7 @@ def test_exported_gains_are_in_the_manifest_and_the_banner_hash(tmp_path, capsys
                               "sigma": [float(v) for v in TUNED["sigma"]]}
     assert tuned["params"]["w_max"] == 1150 and default["params"]["w_max"] == 1200
     assert tuned["gains_file"]["sha256"] == gains_file.load(f).sha256 and tuned["gains_file"]["w_max"] == 1150
+    assert gains_file.load(f).sha256 == hashlib.sha256(f.read_bytes()).hexdigest()    # the bytes as read
     assert "gains_file" not in default
     assert tuned["spec_sha256"] != default["spec_sha256"]
     model_h = (tmp_path / "tuned" / "tilt_ctl_model.h").read_text()

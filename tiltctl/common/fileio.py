@@ -44,6 +44,11 @@ def write_atomic(path, data: bytes | str, mode: int | None = None) -> Path:
 def read_json(path, what: str, error: type[Exception] = ValueError):
     """The decoded JSON of the file ``path``, a ``what`` (e.g. "controllers file"); a file that is
     missing, unreadable, not UTF-8 or not JSON raises ``error`` with one line that says which."""
+    return read_json_bytes(path, what, error)[0]
+
+
+def read_json_bytes(path, what: str, error: type[Exception] = ValueError):
+    """``read_json``'s document and the bytes it was decoded from (e.g. to hash the file as read)."""
     path = Path(path)
     try:
         data = path.read_bytes()
@@ -52,7 +57,7 @@ def read_json(path, what: str, error: type[Exception] = ValueError):
     except OSError as exc:
         raise error(f"{path}: cannot read the {what} ({exc.strerror or exc})") from None
     try:
-        return json.loads(data.decode("utf-8"))
+        return json.loads(data.decode("utf-8")), data
     except UnicodeDecodeError:
         raise error(f"{path}: not a UTF-8 text file (a {what} is JSON)") from None
     except json.JSONDecodeError as exc:

@@ -21,6 +21,7 @@ import json
 import math
 from pathlib import Path
 
+from tiltctl.common.fileio import read_json_bytes
 from tiltctl.control.smc import SLEW_DPS, Gains
 from tiltctl.vehicle.params import NOMINAL, VehicleParams
 
@@ -107,18 +108,7 @@ def parse(obj, where: str = "gains file",
 def load(path, params: VehicleParams = NOMINAL) -> GainsFile:
     """Read and check a gains file."""
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise GainsFileError(f"{path}: cannot read the gains file ({exc.strerror or exc})") from None
-    try:
-        obj = json.loads(data.decode("utf-8"))
-    except UnicodeDecodeError:
-        raise GainsFileError(f"{path}: not a UTF-8 text file (a gains file is JSON)") from None
-    except json.JSONDecodeError as exc:
-        raise GainsFileError(f"{path}: not JSON: {exc.msg} at line {exc.lineno} column {exc.colno}") from None
-    except RecursionError:
-        raise GainsFileError(f"{path}: not a gains file (JSON nested too deeply)") from None
+    obj, data = read_json_bytes(path, "gains file", GainsFileError)
     gains, w_max, slew = parse(obj, str(path), params)
     return GainsFile(gains, w_max, slew, hashlib.sha256(data).hexdigest(), str(path))
 
