@@ -23,7 +23,6 @@ comparison, is reported, not judged).
 from __future__ import annotations
 
 import dataclasses
-import math
 from pathlib import Path
 
 import numpy as np
@@ -146,10 +145,8 @@ def load_groups(path) -> tuple[Group, ...]:
                                            "(train one with `tiltctl train pdp`)")
             dirs.append((k, d))
         slew = g.get("slew_dps")
-        if slew is not None and not (isinstance(slew, (int, float)) and not isinstance(slew, bool)
-                                     and math.isfinite(slew) and slew >= 0):
-            raise ControllersFileError(f"{at}: field 'slew_dps': expected a servo slew rate >= 0 in deg/s "
-                                       f"(0: the paper's law), found {slew!r}")
+        if slew is not None and gains_file.slew_problem(slew):
+            raise ControllersFileError(f"{at}: {gains_file.slew_problem(slew)}")
         gains = g.get("gains")
         if gains is not None and not isinstance(gains, str):
             raise ControllersFileError(f"{at}: field 'gains': expected a gains file's path, found {gains!r}")

@@ -61,6 +61,15 @@ def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
+def slew_problem(slew) -> str | None:
+    """What is wrong with a ``slew_dps`` field's value (None: a servo slew rate >= 0 in deg/s); the
+    gains file's and the controllers file's field alike."""
+    if _is_number(slew) and math.isfinite(slew) and slew >= 0:
+        return None
+    return (f"field 'slew_dps': expected a servo slew rate >= 0 in deg/s (0: the paper's law), "
+            f"found {json.dumps(slew)[:20]}")
+
+
 def parse(obj, where: str = "gains file",
           params: VehicleParams = NOMINAL) -> tuple[Gains, float | None, float | None]:
     """(Gains, w_max or None, slew_dps or None) from the decoded JSON; GainsFileError listing every problem."""
@@ -95,9 +104,8 @@ def parse(obj, where: str = "gains file",
             w_max = float(w_max)
     slew = obj.get("slew_dps")
     if slew is not None:
-        if not (_is_number(slew) and math.isfinite(slew) and slew >= 0):
-            problems.append(f"field 'slew_dps': expected a servo slew rate >= 0 in deg/s (0: the paper's law), "
-                            f"found {json.dumps(slew)[:20]}")
+        if slew_problem(slew):
+            problems.append(slew_problem(slew))
         else:
             slew = float(slew)
     if problems:
