@@ -222,9 +222,7 @@ def render_envelope(d: dict) -> tuple[str, str]:
     laws = "; ".join(f"{name}: " + ("the paper's allocation (slew_dps 0)" if g["slew_dps"] == 0 else
                                      f"the slew-aware allocation ({g['slew_dps']:g} deg/s)")
                      + ("" if g["judged"] else ", reported, not judged") for name, g in d.get("groups", {}).items())
-    pair = [r for r in d["table"] if r["controller"] in ("smc", "MLP PDP, paper data, raw psi", "LSTM PDP, paper data, raw psi",
-                                                         "MLP PDP, envelope data", "LSTM PDP, envelope data",
-                                                         "LSTM PDP, flight logs")]
+    pair = [r for r in d["table"] if r["controller"] in d["side_by_side"]]
     md = ("`tiltctl evaluate`: random trajectories of the paper's envelope (X, Y, Z amplitudes 2-5 m, roll and "
           "pitch 15-30 deg, yaw 90-360 deg, frequencies 0.1-0.5 rad/s, phase 0; tiltctl/vehicle/trajectory.py "
           f"Envelope), {d['n']} of them, {d['duration_s']:g} s each, flown by the exact SMC and every PDP of this "

@@ -81,6 +81,8 @@ def merge_envelope(ctx: Context, parts: dict) -> dict:
             for name, b in block.items():
                 results[plant].setdefault(name, b)
     failed = [f for ev in evs for f in ev["verdict"]["failed"]]
+    # the side-by-side table's rows: the exact SMC, the old defaults' PDPs and the new ones'
+    data["side_by_side"] = [evaluate.EXACT, *OLD_MODELS, *ENV_MODELS]
     data.update({"n": evs[0]["n"], "duration_s": evs[0]["duration_s"], "table": evaluate.table(results),
                  "verdict": {"holds": not failed, "failed": failed}})
     env = list(ENV_MODELS)
