@@ -162,7 +162,8 @@ endef
 # flashing tools. The emulator-only builds get no flashable image: a semihosting build would fault
 # on silicon, and the QEMU link of the F405 has no CCM.
 FLASHED_BOARDS := f405
-board_images = $(BUILD_DIR)/$(1)/tiltfw.elf $(if $(filter $(1),$(FLASHED_BOARDS)),$(BUILD_DIR)/$(1)/tiltfw.bin $(BUILD_DIR)/$(1)/tiltfw.hex)
+flashed      = $(filter $(1),$(FLASHED_BOARDS))
+board_images = $($(1)_OUT)/tiltfw.elf $(if $(call flashed,$(1)),$($(1)_OUT)/tiltfw.bin $($(1)_OUT)/tiltfw.hex)
 define board_firmware
 $(1)_SRCS := $$(FW_SRCS) $$($(1)_BASE) $$($(1)_HOOKS)
 $(1)_OUT  := $$(BUILD_DIR)/$(1)
@@ -178,7 +179,7 @@ $$($(1)_OUT)/tiltfw.hex: $$($(1)_OUT)/tiltfw.elf
 	$$(OBJCOPY) -O ihex $$< $$@
 .PHONY: $(1)
 $(1): $$(call board_images,$(1))
-	@$$(if $$(filter $(1),$$(FLASHED_BOARDS)),:,rm -f $$($(1)_OUT)/tiltfw.bin $$($(1)_OUT)/tiltfw.hex)
+	@$$(if $$(call flashed,$(1)),:,rm -f $$($(1)_OUT)/tiltfw.bin $$($(1)_OUT)/tiltfw.hex)
 -include $$($(1)_OBJS:.o=.d)
 endef
 $(foreach b,$(BOARDS),$(eval $(call board_firmware,$(b))))
