@@ -33,6 +33,15 @@ plant is being integrated (about 0.1 ms a step) is stamped when that ends. ``lat
 reply's time after its period began (t_k): a miss is a latency beyond one period. The send of step k
 is late by the harness's oversleep (``send_late_s``; the deadlines stay on the fixed schedule), and
 ``round_trip_s`` is the reply's time after the send actually left.
+
+Whose miss: the harness is one of the two ends of the loop, and on a shared or virtual machine it is
+itself taken off its CPU (stretches of milliseconds). The loop records every stretch over
+``HELD_UP_S`` in which the harness was not waiting as it meant to (a wait that overslept, or work that
+took that long: the CPU was taken from it). A miss is the harness's when that lost time, between the
+period's start and the reply's stamp, accounts for the lateness: without it the reply would have been
+stamped before the period's end (``latency - lost <= period``). The rest are the target's or the
+link's (which still includes the target's own CPU being taken). Both stay misses: the flight held the
+command on them, and the verdict counts them all.
 """
 from __future__ import annotations
 
@@ -50,6 +59,53 @@ from hil.lockstep import FAILSAFE, Link, LockstepError, LockstepResult, StepOut,
 
 LOST_STATUS = -128
 LOST_BITS = np.uint32(0x7FC0DEAD)
+# A stretch the harness lost: over its own work between two clock reads (send + plant step: p99.9
+# 0.24 ms) and over a wait's usual wake-up lateness (p99 0.2 ms; both on a 5 s host flight, CFS).
+HELD_UP_S = 5e-4
+
+
+class HeldUp:
+    """The stretches in which the harness was not running as it meant to (module docstring): call
+    ``mark(now, slept)`` at each clock read, ``slept`` being how long it meant to wait since the last."""
+
+    def __init__(self, threshold_s: float = HELD_UP_S) -> None:
+        self.threshold, self.first, self.last = threshold_s, None, None
+        self.starts: list[float] = []
+        self.ends: list[float] = []
+
+    def mark(self, now: float, slept: float = 0.0) -> None:
+        if self.last is None:
+            self.first = now
+        else:
+            lost = now - self.last - slept
+            if lost > self.threshold:
+                self.starts.append(now - lost)
+                self.ends.append(now)
+        self.last = now
+
+    def lost_between(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """The time lost within each window [a_i, b_i] (the stretches are disjoint and in order)."""
+        starts, ends = np.asarray(self.starts), np.asarray(self.ends)
+        cum = np.concatenate([[0.0], np.cumsum(ends - starts)])
+
+        def before(t: np.ndarray) -> np.ndarray:
+            i = np.searchsorted(ends, t)                    # stretches 0..i-1 end before t
+            into = np.clip(t - starts[np.minimum(i, len(starts) - 1)], 0.0, None) if len(starts) else 0.0
+            return cum[i] + np.where(i < len(starts), into, 0.0)
+
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        return np.where(b > a, before(b) - before(a), 0.0) if len(starts) else np.zeros_like(a)
+
+    def summary(self) -> dict:
+        lost = np.asarray(self.ends) - np.asarray(self.starts)
+        return {"stretches": int(lost.size), "over_1_ms": int((lost > 1e-3).sum()),
+                "lost_ms": float(lost.sum()) * 1e3, "max_ms": float(lost.max()) * 1e3 if lost.size else 0.0}
+
+
+def misses_by_cause(miss: np.ndarray, latency_s: np.ndarray, lost_s: np.ndarray, period_s: float) -> np.ndarray:
+    """Which misses are the harness's: those the harness's own lost time accounts for (module
+    docstring). A reply that never came is not."""
+    return miss & np.isfinite(latency_s) & (latency_s - lost_s <= period_s)
 
 
 def _percentiles_ms(values: np.ndarray) -> dict:
@@ -61,14 +117,19 @@ def _percentiles_ms(values: np.ndarray) -> dict:
 
 
 def latency_summary(latency_s: np.ndarray, miss: np.ndarray, period_s: float, send_late_s=None,
-                    round_trip_s=None) -> dict:
+                    round_trip_s=None, harness_miss=None, held_up: dict | None = None) -> dict:
     """Percentiles (ms) of the reply latency after the period's start over the replies received,
-    the deadline misses, a histogram of the latency (counts per bin of ``period_s / 20``, up to 3
-    periods; later ones in the last bin), and the percentiles of the sends' lateness and of the
-    round trips."""
+    the deadline misses (and, given ``harness_miss``, whose they are), a histogram of the latency
+    (counts per bin of ``period_s / 20``, up to 3 periods; later ones in the last bin), and the
+    percentiles of the sends' lateness and of the round trips."""
     got = latency_s[np.isfinite(latency_s)]
     out = {"deadline_misses": int(miss.sum()), "replies_lost": int((~np.isfinite(latency_s)).sum()),
            "period_ms": period_s * 1e3, "latency_ms": _percentiles_ms(latency_s)}
+    if harness_miss is not None:
+        ours = int(np.asarray(harness_miss).sum())
+        out["misses_by_cause"] = {"harness_held_up": ours, "target_or_link": out["deadline_misses"] - ours}
+    if held_up is not None:
+        out["harness_held_up"] = held_up
     if got.size:
         edges = np.arange(0, 3 * period_s + 1e-12, period_s / 20)
         counts, _ = np.histogram(np.minimum(got, edges[-1] - 1e-12), bins=edges)
@@ -112,18 +173,21 @@ def run_realtime(transport, traj: dict, dt: float, n_steps: int, plant_step, x0,
         xd = np.asarray(x_dot0, np.float32).copy()
         applied, applied_k = initial, -1
         sock = _selectable(transport)
+        held = HeldUp()
 
         def take(deadline: float) -> None:
             """Read replies until the monotonic time ``deadline`` (select, then a spin)."""
             nonlocal stale, failsafe
             while True:
                 now = time.perf_counter()
+                held.mark(now)
                 left = deadline - now
                 if left <= 0:
                     return
                 wait = max(0.0, left - spin_s) if sock is not None else 0.0
                 if wait > 0:
                     select.select([sock], [], [], wait)
+                    held.mark(time.perf_counter(), wait)
                 m = link.recv(0.0)
                 while m is not None:
                     t_read = time.perf_counter()
@@ -177,16 +241,19 @@ def run_realtime(transport, traj: dict, dt: float, n_steps: int, plant_step, x0,
             w[k], beta[k], status[k], cost[k] = so.w, so.beta, so.status, so.cost
         latency = arrived - scheduled
         round_trip = arrived - sent
+        lost = held.lost_between(scheduled, np.where(np.isfinite(arrived), arrived, scheduled))
+        harness_miss = misses_by_cause(miss, latency, lost, period)
         st = link.request_status()
         if shutdown:
             link.shutdown()
-        summary = latency_summary(latency, miss, period, send_late, round_trip)
+        summary = latency_summary(latency, miss, period, send_late, round_trip, harness_miss, held.summary())
         return LockstepResult(target=target or getattr(transport, "name", "link"), steps=n_steps, w=w, beta=beta,
                               status=status, cost=cost, x_in=xs, x_dot_in=xds, wall_s=wall, stale=stale,
                               recoveries={"failsafe_frames": failsafe, "discarded": stale},
                               cost_unit=ack.get("cost_unit"), ack=ack, link_status=st,
                               extra={"realtime": summary, "latency_s": latency, "deadline_miss": miss,
                                      "send_late_s": send_late, "round_trip_s": round_trip, "applied_from": applied_from,
+                                     "harness_lost_s": lost, "harness_miss": harness_miss,
                                      "board_messages": list(link.board_messages)})
     finally:
         if own_link:

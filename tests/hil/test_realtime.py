@@ -72,6 +72,11 @@ def assert_accounted(r) -> None:
     assert src[0] == -1
     for k in range(res.steps - 1):
         assert src[k + 1] == (k if not miss[k] else src[k]), k
+    # whose misses: the harness's are misses, and the two causes add up to them all
+    ours = res.extra["harness_miss"]
+    assert not (ours & ~miss).any()
+    assert rt["misses_by_cause"] == {"harness_held_up": int(ours.sum()),
+                                     "target_or_link": int(miss.sum()) - int(ours.sum())}
 
 
 def test_host_realtime_bit_exact_against_the_delayed_sil(exact_gen):
@@ -114,12 +119,98 @@ def test_delayed_replies_are_misses_held_and_still_bit_exact(exact_gen):
     miss = res.extra["deadline_miss"]
     assert miss[stalled].all(), [k for k in stalled if not miss[k]]
     assert r["realtime"]["deadline_misses"] >= len(stalled)
+    # the harness was on time: the replies were late, so these misses are the target's or the link's
+    assert not res.extra["harness_miss"][stalled].any()
     assert (r["bit_exact"], r["mismatches"]) == (True, 0), r["first_mismatch"]
     assert r["exit_status"] == 1 and "deadline misses" in r["verdict"]["failed"][0]
     assert_accounted(r)
     # the held steps are what the SIL must model: without them it flies other states
     assert compare_runs(sil_of(exact_gen, res, held=miss), res)["bit_exact"]
     assert not compare_runs(sil_of(exact_gen, res), res)["bit_exact"]
+
+
+class StallingHarness(TransportWrapper):
+    """The harness itself held up: after writing the TILT_STEP_IN of each step in ``steps`` its
+    thread spins for ``stall_s`` (as when its CPU is taken), while the target answers on time."""
+
+    def __init__(self, inner, steps, stall_s=0.003):
+        super().__init__(inner)
+        self._steps, self._stall = set(steps), stall_s
+
+    def write(self, data: bytes) -> None:
+        self.inner.write(data)
+        if len(data) > 12 and frame_msgid(data) == STEP_IN_ID and frame_step(data) in self._steps:
+            end = time.perf_counter() + self._stall
+            while time.perf_counter() < end:
+                pass
+
+
+def test_misses_of_a_held_up_harness_are_the_harness_s(exact_gen):
+    stalled = list(range(50, 1000, 97))
+    r = rt_run(exact_gen, duration=1.0, limit=0, transport=lambda t: StallingHarness(t, stalled))
+    res, rt = r["_lockstep"], r["realtime"]
+    miss, ours = res.extra["deadline_miss"], res.extra["harness_miss"]
+    # the reply to a stalled step is read only after the stall: a miss, and the harness's
+    assert miss[stalled].all() and ours[stalled].all(), [k for k in stalled if not ours[k]]
+    assert rt["harness_held_up"]["over_1_ms"] >= len(stalled)
+    assert res.extra["harness_lost_s"][stalled].min() >= 0.0025
+    assert (r["bit_exact"], r["exit_status"]) == (True, 1)
+    assert_accounted(r)
+
+
+def test_a_harness_held_up_while_it_waits_is_seen(exact_gen):
+    """The CPU taken from the harness at any moment (most of a period it waits in select): a timer
+    signal whose handler spins 3 ms every 97 ms. Each of those stretches is in the lost time."""
+    import signal
+    from hil.realtime import HeldUp
+    spins, kept = [], []
+
+    class Keep(HeldUp):
+        def __init__(self, *a, **k):
+            super().__init__(*a, **k)
+            kept.append(self)
+
+    def hold(signum, frame):
+        a = time.perf_counter()
+        while time.perf_counter() < a + 0.003:
+            pass
+        spins.append((a, time.perf_counter()))
+
+    old = signal.signal(signal.SIGALRM, hold)
+    try:
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr("hil.realtime.HeldUp", Keep)
+            signal.setitimer(signal.ITIMER_REAL, 0.0973, 0.0973)
+            r = rt_run(exact_gen, duration=1.0)
+            signal.setitimer(signal.ITIMER_REAL, 0.0)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, old)
+    # within the periods (the first mark is 20 ms of lead before the first one)
+    during = [(a, b) for a, b in spins if kept[0].first + 0.025 < a and b < kept[0].last]
+    assert len(during) >= 8, spins
+    a, b = np.array(during).T
+    # lost: all of a spin but the part the harness would have waited anyway (under one period)
+    covered = kept[0].lost_between(a, b)
+    assert (covered >= (b - a) - DT).all(), list(zip(b - a, covered))
+    assert_accounted(r)
+
+
+def test_held_up_stretches_and_the_lost_time_in_a_window():
+    from hil.realtime import HeldUp, misses_by_cause
+    h = HeldUp(threshold_s=5e-4)
+    for now, slept in ((0.0, 0.0), (1.0001, 1.0), (1.0021, 0.0), (1.0030, 0.0005), (2.0, 0.990), (2.0004, 0.0)):
+        h.mark(now, slept)
+    # kept: 2 ms of work (1.0001 to 1.0021) and a 7 ms oversleep; not: a wait 0.4 ms over, under 0.5 ms
+    assert np.allclose(h.starts, [1.0001, 1.993]) and np.allclose(h.ends, [1.0021, 2.0])
+    lost = h.lost_between(np.array([0.0, 1.0011, 1.0021, 1.995, 2.0]), np.array([3.0, 1.0016, 1.5, 2.5, 1.0]))
+    assert np.allclose(lost, [0.009, 0.0005, 0.0, 0.005, 0.0])
+    assert h.summary()["over_1_ms"] == 2 and abs(h.summary()["lost_ms"] - 9.0) < 1e-6
+    # a miss is the harness's when its lost time accounts for the lateness; a lost reply is not
+    miss = np.array([True, True, True, False])
+    lat = np.array([0.0030, 0.0030, np.nan, 0.0005])
+    assert misses_by_cause(miss, lat, np.array([0.0025, 0.0015, 0.0, 0.0]), 1e-3).tolist() == \
+        [True, False, False, False]
 
 
 def cli_json(argv, capsys, monkeypatch, firmware_gen=None):

@@ -243,7 +243,7 @@ def run(spec: HilSpec, progress_print: bool = True) -> dict:
         if spec.latency_plot:
             from tiltctl.app.plots import latency_figure
             latency_figure(res.extra["latency_s"], res.extra["deadline_miss"], DT, spec.latency_plot,
-                           f"{target}, real time at {1 / DT:g} Hz")
+                           f"{target}, real time at {1 / DT:g} Hz", res.extra["harness_miss"])
             result["realtime"]["plot"] = str(spec.latency_plot)
     if spec.keep_result:
         result["_lockstep"] = res
@@ -283,6 +283,11 @@ def _print_hil(result: dict, target: str) -> None:
               f"(limit {rt['max_deadline_misses']}), {rt['replies_lost']} replies lost; reply after the period's "
               f"start, ms: p50 {lat.get('p50', nan):.3f} p99 {lat.get('p99', nan):.3f} max {lat.get('max', nan):.3f}; "
               f"sends late, ms: p99 {late.get('p99', nan):.3f} max {late.get('max', nan):.3f}")
+        cause, hu = rt.get("misses_by_cause"), rt.get("harness_held_up")
+        if cause and hu:
+            print(f"  whose misses: {cause['harness_held_up']} the harness's (it was itself held up: "
+                  f"{hu['over_1_ms']} stretches over 1 ms, {hu['lost_ms']:.1f} ms in all, max {hu['max_ms']:.1f} ms), "
+                  f"{cause['target_or_link']} the target's or the link's (hil/realtime.py)")
         sched = rt.get("scheduling")
         if sched:
             print("  scheduling: " + "; ".join(f"{who} {d['policy']} {d['priority']} on CPU {d['cpu']}"

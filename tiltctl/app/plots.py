@@ -96,9 +96,10 @@ def cost_figure(t, cost, path, checks=(), title: str = "") -> Path:
     return _save(fig, path)
 
 
-def latency_figure(latency_s, miss, period_s: float, path, title: str = "") -> Path:
+def latency_figure(latency_s, miss, period_s: float, path, title: str = "", harness_miss=None) -> Path:
     """Reply latencies of a real-time run (the reply's time after its period began): a histogram in
-    ms with the deadline (one period) marked, and every step's over the run, the missed ones in red."""
+    ms with the deadline (one period) marked, and every step's over the run, the missed ones in red
+    (given ``harness_miss``: those the harness's own held-up time accounts for in orange)."""
     lat = np.asarray(latency_s, dtype=float) * 1e3
     got = lat[np.isfinite(lat)]
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 3.2))
@@ -111,8 +112,12 @@ def latency_figure(latency_s, miss, period_s: float, path, title: str = "") -> P
     k = np.arange(lat.size)
     bx.plot(k, lat, ".", ms=1)
     m = np.asarray(miss, bool)
-    bx.plot(k[m], np.where(np.isfinite(lat[m]), lat[m], period_s * 1e3), "r.", ms=3,
-            label=f"{int(m.sum())} deadline misses")
+    ours = np.zeros_like(m) if harness_miss is None else np.asarray(harness_miss, bool) & m
+    theirs = ("deadline misses" if harness_miss is None else "deadline misses: the target's or the link's")
+    for sel, colour, what in ((m & ~ours, "red", theirs), (ours, "tab:orange", "deadline misses: the harness held up")):
+        if sel.any() or colour == "red":
+            bx.plot(k[sel], np.where(np.isfinite(lat[sel]), lat[sel], period_s * 1e3), ".", ms=3, color=colour,
+                    label=f"{int(sel.sum())} {what}")
     bx.axhline(period_s * 1e3, color="r", ls="--", lw=1)
     bx.set_xlabel("step")
     bx.set_ylabel("latency [ms]")
