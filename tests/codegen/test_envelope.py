@@ -240,3 +240,46 @@ def test_export_command_outside_option(tmp_path, capsys):
     bare = _model(tmp_path / "old", env=None)
     assert cli_main(["export", "--model", str(bare), "--out", str(tmp_path / "b")]) == 0
     assert "exported without an envelope check" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("mode", ["paper", "wrap"])
+def test_excursions_say_which_input_leaves_and_how_far(mode):
+    env = envelope.Envelope(_envelope(mode))
+    _, _, _, x = _states(400)
+    rows = env.excursions(x)
+    seen = set()
+    for w in ("a", "G"):
+        f = nets.input_features(w, mode, x)
+        lo, hi = (np.array(b) for b in env.bounds32[w])
+        for i, name in enumerate(env.data["nets"][w]["inputs"]):
+            below, above = f[:, i] < lo[i], f[:, i] > hi[i]
+            row = [r for r in rows if (r["net"], r["input"]) == (w, name)]
+            if not env.checked[w][i] or not (below | above).any():
+                assert not row, (w, name)      # an unchecked input (the a-net's psi) never counts
+                continue
+            (r,) = row
+            seen.add((w, name))
+            assert (r["steps"], r["below"], r["above"]) == (int((below | above).sum()), int(below.sum()),
+                                                             int(above.sum()))
+            assert r["max_past"] == pytest.approx(max((lo[i] - f[below, i]).max(initial=0.0),
+                                                      (f[above, i] - hi[i]).max(initial=0.0)))
+    assert len(seen) == len(rows) > 0
+    assert [r["steps"] for r in rows] == sorted((r["steps"] for r in rows), reverse=True)
+    # a step outside has at least one input out, and one inside has none
+    out = env.outside(x)
+    assert max(r["steps"] for r in rows) <= out.sum() <= sum(r["steps"] for r in rows)
+    assert env.excursions(x[~out]) == []
+
+
+def test_hil_reads_back_the_box_the_export_compiled(tmp_path):
+    from tiltctl.app.hil_run import export_envelope
+    mdir = _model(tmp_path, mode="wrap")
+    export.export(mdir, tmp_path / "gen", measure=False)
+    env = envelope.Envelope(json.loads((mdir / "model.json").read_text())["envelope"])
+    back = export_envelope(tmp_path / "gen")
+    assert back.mode == "wrap" and back.bounds32 == env.bounds32
+    assert all((back.checked[w] == env.checked[w]).all() for w in ("a", "G"))
+    _, _, _, x = _states(200)
+    assert back.excursions(x) == env.excursions(x) != []
+    export.export(None, tmp_path / "exact", exact=True)
+    assert export_envelope(tmp_path / "exact") is None            # the exact model checks no box

@@ -7,6 +7,7 @@ arm-none-eabi-gcc, qemu-system-arm, pymavlink.
 """
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -104,3 +105,28 @@ def test_tilt_status_carries_the_counter_as_an_extension():
     cls = mod.mavlink_map[mod.MAVLINK_MSG_ID_TILT_STATUS]
     assert cls.fieldnames[-1] == "outside_envelope" and cls.ordered_fieldnames[-1] == "outside_envelope"
     assert protocol.frame_sizes()["TILT_STATUS"] == {"payload": 40, "frame": 52}
+
+
+def test_hil_says_which_inputs_left_the_box(gens, capsys):
+    """The run's result names the inputs that took the target's states out, counted at those states."""
+    from tiltctl.app import hil_run
+    spec = hil_run.HilSpec(target="host", controller=hil_run.ControllerArtefact(gen=gens["fly"]),
+                           flight=hil_run.Flight(maneuver(5), duration=STEPS * DT), keep_result=True)
+    r = hil_run.run(spec)
+    res = r["_lockstep"]
+    x = np.concatenate([res.x_in, res.x_dot_in], axis=1).astype(np.float64)
+    env = envelope.Envelope(_model_envelope(gens))      # the model's own record, not the manifest's
+    rows = r["outside_envelope_inputs"]
+    f = nets.input_features("a", "paper", x)
+    lo, hi = (np.array(b) for b in env.bounds32["a"])
+    want = {name: int(((f[:, i] < lo[i]) | (f[:, i] > hi[i])).sum())
+            for i, name in enumerate(env.data["nets"]["a"]["inputs"]) if env.checked["a"][i]}
+    assert {rr["input"]: rr["steps"] for rr in rows if rr["net"] == "a"} == {k: v for k, v in want.items() if v}
+    assert {"phi_dot", "theta_dot"} <= {rr["input"] for rr in rows}          # the rates leave SPAN's box
+    assert max(rr["steps"] for rr in rows) <= r["outside_envelope_steps"]
+    assert "out on: a-net" in capsys.readouterr().out
+
+
+def _model_envelope(gens) -> dict:
+    manifest = json.loads((Path(gens["fly"]) / "manifest.json").read_text())
+    return json.loads((Path(manifest["model_dir"]) / "model.json").read_text())["envelope"]

@@ -129,6 +129,22 @@ def python_design(art: ControllerArtefact, source: str):
     return controllers.SMC(source=controllers.neural_source(source, outside=outside))
 
 
+def export_envelope(gen: Path):
+    """The envelope the export compiled in (its manifest's float32 boxes, in the model's input mode),
+    as a learning.envelope.Envelope; None when the export checks none (the exact model, an old PDP)."""
+    import json
+    from tiltctl.learning.envelope import VERSION, Envelope, input_names
+    manifest = Path(gen) / "manifest.json"
+    if not manifest.is_file():
+        return None
+    m = json.loads(manifest.read_text())
+    env, mode = m.get("envelope") or {}, (m.get("model_meta") or {}).get("input_mode")
+    if not env.get("checked") or mode is None:
+        return None
+    nets = {w: {"inputs": input_names(w, mode), **env["boxes"][w]} for w in ("a", "G")}
+    return Envelope({"version": VERSION, "input_mode": mode, "nets": nets})
+
+
 def command_difference(ctrl, traj: Sinusoid, res) -> dict:
     """The Python law evaluated at every input the C saw: max relative w error, max beta error,
     status mismatches (all of them, and those where one side gave the safe output and the other not)."""
@@ -245,6 +261,10 @@ def run(spec: HilSpec, progress_print: bool = True) -> dict:
             latency_figure(res.extra["latency_s"], res.extra["deadline_miss"], DT, spec.latency_plot,
                            f"{target}, real time at {1 / DT:g} Hz", res.extra["harness_miss"])
             result["realtime"]["plot"] = str(spec.latency_plot)
+    if result.get("outside_envelope_steps"):
+        env = export_envelope(gen)   # which inputs left the box, at the states the target saw
+        if env is not None:
+            result["outside_envelope_inputs"] = env.excursions(np.concatenate([res.x_in, res.x_dot_in], axis=1))
     if spec.keep_result:
         result["_lockstep"] = res
     result.update(plants[-1].metrics())
@@ -312,6 +332,12 @@ def _print_hil(result: dict, target: str) -> None:
               f"({100 * result['outside_envelope_fraction']:.1f} %)"
               + ("" if result.get("outside_envelope_target") is None else
                  f", target's TILT_STATUS count {result['outside_envelope_target']}"))
+        inputs = result.get("outside_envelope_inputs") or []
+        if inputs:
+            print("    out on: " + "; ".join(
+                f"{r['net']}-net {r['input']} {r['steps']} steps ({r['below']} below {r['lo']:.3g}, {r['above']} above "
+                f"{r['hi']:.3g}; at most {r['max_past']:.3g} past)" for r in inputs[:4])
+                  + (f"; {len(inputs) - 4} more inputs (--json)" if len(inputs) > 4 else ""))
     if "mil_tt_mae" in result:
         cd = result["command_difference"]
         print(f"  MIL TT-MAE {result['mil_tt_mae']:.5f} (SIL differs by {100 * result['sil_vs_mil_tt_mae_rel']:.3f} %); "

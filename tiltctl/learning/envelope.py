@@ -109,6 +109,26 @@ class Envelope:
                 near |= ((np.abs(f - b) <= rel * np.maximum(np.abs(b), 1.0)) & self.checked[w]).any(axis=1)
         return near
 
+    def excursions(self, x12) -> list[dict]:
+        """Which inputs take states ``x12`` outside: per checked input that leaves its bounds at least
+        once, the steps it is out on (a step can count for several inputs), the steps below its lo and
+        above its hi, the farthest past a bound (in the input's units) and the bounds; most steps first."""
+        x12 = np.atleast_2d(np.asarray(x12, dtype=np.float64))
+        rows = []
+        for w in ("a", "G"):
+            f = input_features(w, self.mode, x12)
+            lo, hi = (np.array(b) for b in self.bounds32[w])
+            with np.errstate(invalid="ignore"):
+                below, above = (f < lo) & self.checked[w], (f > hi) & self.checked[w]
+            past = np.where(below, lo - f, 0.0) + np.where(above, f - hi, 0.0)
+            for i, name in enumerate(self.data["nets"][w]["inputs"]):
+                n = int((below[:, i] | above[:, i]).sum())
+                if n:
+                    rows.append({"net": w, "input": name, "steps": n, "below": int(below[:, i].sum()),
+                                 "above": int(above[:, i].sum()), "max_past": float(np.nanmax(past[:, i])),
+                                 "lo": float(lo[i]), "hi": float(hi[i])})
+        return sorted(rows, key=lambda r: -r["steps"])
+
     def outside(self, x12) -> np.ndarray:
         """(B,) bool: the state is outside the envelope (any checked input of either net). A non-finite
         state is outside too (the controller rejects it before it asks)."""
