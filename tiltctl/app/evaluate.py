@@ -26,8 +26,8 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
+from tiltctl.common.progress import bar as progress_bar
 from tiltctl.control import smc
 from tiltctl.control.gains_file import GainsFile
 from tiltctl.vehicle import sim
@@ -200,8 +200,7 @@ def evaluate(cfg: Config, progress: bool = True) -> dict:
     seeds = [cfg.seed0 + i for i in range(cfg.n)]
     entries = [(g, name, path) for g in cfg.all_groups() for name, path in ((EXACT, None), *g.models)]
     ctrls = {g.key(name): make_controller(path, g) for g, name, path in entries}
-    bar = tqdm(total=len(cfg.plants) * len(entries) * cfg.n, unit="flight", disable=None if progress else True,
-               desc="evaluate", mininterval=0.5)
+    bar = progress_bar(total=len(cfg.plants) * len(entries) * cfg.n, desc="evaluate", unit="flight", enabled=progress)
     results, failed = {}, []
     for plant in cfg.plants:
         ch = Challenges.parse(None, all_on=plant == "challenged")

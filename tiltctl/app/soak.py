@@ -126,7 +126,7 @@ def memory_verdict(samples: list[dict], warmup_step: int) -> dict:
 
 
 def run_soak(spec: SoakSpec, progress: bool = True) -> dict:
-    from tqdm import tqdm
+    from tiltctl.common.progress import bar as progress_bar
 
     from hil.build import build_firmware
     from hil.faults import MAX_RATE, FaultyTransport, reconcile
@@ -154,7 +154,7 @@ def run_soak(spec: SoakSpec, progress: bool = True) -> dict:
     transport = FaultyTransport(PtyTransport([str(fw)]), spec.fault_rate,
                                 spec.fault_seed, delay_s=1.5 * spec.step_timeout, keep_log=False)
     samples: list[dict] = []
-    bar = tqdm(total=n_steps, desc="soak", unit="step", disable=not progress, mininterval=1.0)
+    bar = progress_bar(total=n_steps, desc="soak", unit="step", enabled=progress, mininterval=1.0)
 
     def sample(k: int) -> None:
         samples.append({"step": k, "harness_kib": rss_kib(), "heap_kib": malloc_in_use_kib(),

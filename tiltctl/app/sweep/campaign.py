@@ -23,7 +23,7 @@ def run(cfg: Config, seeds, out: Path, *, plot_path: Path | None = None, workers
     ``executor``: an already made executor (``make_executor``) to reuse (kept open);
     ``stop_after``: stop after that many completed tasks (what an interruption leaves, for tests);
     ``make_plot``: False skips the figure (``plot`` is then None)."""
-    from tqdm import tqdm
+    from tiltctl.common.progress import bar as progress_bar
     t0 = time.perf_counter()
     seeds = [int(s) for s in seeds]
     if not seeds:
@@ -57,8 +57,7 @@ def run(cfg: Config, seeds, out: Path, *, plot_path: Path | None = None, workers
     completed = 0
     if tasks:
         ex = ex or make_executor(workers, scheduler)
-        bar = tqdm(total=len(keys), initial=len(keys) - len(todo), unit="run", desc="sweep",
-                   disable=None if progress else True, mininterval=0.5)
+        bar = progress_bar(total=len(keys), desc="sweep", unit="run", enabled=progress, initial=len(keys) - len(todo))
         futures = [ex.submit(run_batch, {**spec0, "seeds": [s for _, s in c], "runs": [list(k) for k in c]})
                    for c in tasks]
         last_write = time.perf_counter()
