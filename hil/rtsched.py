@@ -17,6 +17,7 @@ from __future__ import annotations
 import ctypes
 import os
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -150,6 +151,17 @@ CONFIGS = {   # name: (SCHED_FIFO priority or 0, pinned CPU or None, mlockall, b
 }
 
 
+def cpu_steal_ms(cpu: int, stat: str | None = None) -> float | None:
+    """The time the hypervisor reports it ran something else on virtual CPU ``cpu`` since boot
+    (/proc/stat's 8th field of ``cpuN``, in USER_HZ ticks), in ms; None where the line is missing."""
+    text = stat if stat is not None else Path("/proc/stat").read_text()
+    for line in text.splitlines():
+        f = line.split()
+        if f and f[0] == f"cpu{cpu}" and len(f) > 8:
+            return int(f[8]) * 1e3 / os.sysconf("SC_CLK_TCK")
+    return None
+
+
 def _one(config: str, seconds: float, spin: bool = False) -> dict:
     prio, cpu, lock, tail = CONFIGS[config]
     if prio:
@@ -159,7 +171,13 @@ def _one(config: str, seconds: float, spin: bool = False) -> dict:
     if spin:
         thr = rt_throttling()
         budget_s = None if not prio or thr["stopped_ms_per_period"] is None else thr["runtime_us"] / 1e6
-        return {"config": config, **spin_stalls(seconds, burst_s=None if budget_s is None else 0.8 * budget_s)}
+        steal0 = None if cpu is None else cpu_steal_ms(cpu)
+        row = {"config": config, **spin_stalls(seconds, burst_s=None if budget_s is None else 0.8 * budget_s)}
+        # a pinned probe: of the time taken from it, what the hypervisor itself counted as stolen
+        # (the rests between FIFO bursts included; USER_HZ ticks, 10 ms here)
+        steal1 = None if cpu is None else cpu_steal_ms(cpu)
+        row["steal_ms"] = None if steal0 is None or steal1 is None else steal1 - steal0
+        return row
     return {"config": config, **sleep_jitter(1e-3, int(seconds * 1000), tail)}
 
 
@@ -206,8 +224,8 @@ def machine_floor(seconds: float, fifo: bool, periods: int) -> dict:
     bad = [r for r in rows if "error" in r]
     if bad:
         raise RtPermissionError(f"the machine probe failed on {bad[0]['config']}: {bad[0]['error']}")
-    keys = ("taken_fraction", "taken_over_1_ms_fraction", "over_1_ms", "max_ms")
-    per_cpu = [{"cpu": c, **{k: r[k] for k in keys}} for c, r in zip(cpus, rows)]
+    keys = ("taken_fraction", "taken_over_1_ms_fraction", "over_1_ms", "max_ms", "taken_ms", "steal_ms")
+    per_cpu = [{"cpu": c, **{k: r.get(k) for k in keys}} for c, r in zip(cpus, rows)]
     lost = sum(r["taken_over_1_ms_fraction"] for r in per_cpu)
     return {"seconds": seconds, "policy": "SCHED_FIFO" if fifo else "CFS", "per_cpu": per_cpu,
             "misses_estimate": round(lost * periods), "periods": periods}
@@ -241,11 +259,17 @@ def main(argv=None) -> int:
             print(f"RT throttling on (kernel.sched_rt_runtime_us = {thr['runtime_us']} of {thr['period_us']}): a "
                   f"SCHED_FIFO loop that never sleeps would be stopped {thr['stopped_ms_per_period']:g} ms each "
                   "period, so the fifo rows spin in bursts of 0.8 x the budget (rests not measured)")
-        print(f"{'config':22s} {'s':>5s} {'reads':>10s} {'>0.1ms':>7s} {'>0.5ms':>7s} {'>1ms':>5s} {'max ms':>7s} {'taken%':>7s} {'load':>5s}")
+        print(f"{'config':22s} {'s':>5s} {'reads':>10s} {'>0.1ms':>7s} {'>0.5ms':>7s} {'>1ms':>5s} {'max ms':>7s} "
+              f"{'taken%':>7s} {'taken ms':>8s} {'steal ms':>8s} {'load':>5s}")
         for r in rows:
+            steal = "-" if r.get("steal_ms") is None else f"{r['steal_ms']:.0f}"
             print(f"{r['config']:22s} error: {r['error']}" if "error" in r else
                   f"{r['config']:22s} {r['seconds']:5g} {r['reads']:10d} {r['over_0.1_ms']:7d} {r['over_0.5_ms']:7d} "
-                  f"{r['over_1_ms']:5d} {r['max_ms']:7.3f} {100 * r['taken_fraction']:7.3f} {r['load_1min']:5.2f}")
+                  f"{r['over_1_ms']:5d} {r['max_ms']:7.3f} {100 * r['taken_fraction']:7.3f} {r['taken_ms']:8.1f} "
+                  f"{steal:>8s} {r['load_1min']:5.2f}")
+        print("taken ms: time in gaps over 0.1 ms; steal ms (pinned rows): what the hypervisor counted as run "
+              "elsewhere on that virtual CPU meanwhile. The rest of the taken time is interrupts, other tasks, "
+              "or host time the hypervisor does not count")
         return 0
     print(f"{'config':22s} {'n':>6s} {'p50 ms':>7s} {'p99':>7s} {'p99.9':>7s} {'max':>7s} {'>0.1T':>6s} "
           f"{'>0.5T':>6s} {'>1T':>5s} {'load':>5s}")

@@ -86,6 +86,20 @@ def test_spin_stalls_counts_the_gaps_a_busy_loop_sees():
     assert abs(r["taken_over_1_ms_fraction"] - 2e-3 / r["seconds"]) < 1e-12      # the 2 ms gap only
 
 
+def test_steal_is_the_8th_field_of_the_cpu_s_line_in_ms():
+    hz = os.sysconf("SC_CLK_TCK")
+    stat = ("cpu  837368 0 67874 422714 3505 0 1245 2876 0 0\n"
+            "cpu0 358547 0 30627 277740 1091 0 297 1346 0 0\n"
+            "cpu1 478821 0 37246 144973 2414 0 947 1530 0 0\n")
+    assert rtsched.cpu_steal_ms(1, stat) == 1530 * 1e3 / hz and rtsched.cpu_steal_ms(0, stat) == 1346 * 1e3 / hz
+    assert rtsched.cpu_steal_ms(7, stat) is None
+    # this machine's: a count that only grows, and a pinned probe reports its change
+    cpu = sorted(os.sched_getaffinity(0))[-1]
+    assert rtsched.cpu_steal_ms(cpu) is not None
+    (row,) = rtsched.run_probes([f"cfs+cpu{cpu}"], 0.2, True, False)
+    assert row["steal_ms"] is not None and 0.0 <= row["steal_ms"] <= 1e3 * row["seconds"] + 20
+
+
 def test_rt_throttling_reads_the_kernel_s_budget():
     thr = rtsched.rt_throttling()
     runtime = int(open("/proc/sys/kernel/sched_rt_runtime_us").read())
@@ -118,7 +132,7 @@ def test_machine_floor_sums_the_cpus_time_in_gaps_over_a_period(monkeypatch):
     def probes(configs, seconds, spin, parallel):
         asked.append((configs, seconds, spin, parallel))
         return [{"config": c, "taken_fraction": 0.02, "taken_over_1_ms_fraction": 0.001 * (i + 1), "over_1_ms": 3,
-                 "max_ms": 4.0} for i, c in enumerate(configs)]
+                 "max_ms": 4.0, "taken_ms": 40.0, "steal_ms": 10.0 * i} for i, c in enumerate(configs)]
 
     monkeypatch.setattr(rtsched, "run_probes", probes)
     cpus = sorted(os.sched_getaffinity(0))
@@ -126,6 +140,7 @@ def test_machine_floor_sums_the_cpus_time_in_gaps_over_a_period(monkeypatch):
     assert asked == [([f"fifo+mlock+cpu{c}" for c in cpus], 2.0, True, True)]
     assert [c["cpu"] for c in f["per_cpu"]] == cpus and f["policy"] == "SCHED_FIFO"
     assert f["misses_estimate"] == round(sum(0.001 * (i + 1) for i in range(len(cpus))) * 100_000)
+    assert [c["steal_ms"] for c in f["per_cpu"]] == [10.0 * i for i in range(len(cpus))]
     rtsched.machine_floor(1.0, False, 10)
     assert asked[-1][0] == [f"cfs+cpu{c}" for c in cpus]
     monkeypatch.setattr(rtsched, "run_probes", lambda c, *a: [{"config": c[0], "error": "Operation not permitted"}])
@@ -142,6 +157,7 @@ def test_probe_machine_reported_beside_the_run(exact_gen, capsys, monkeypatch):
     assert code == 0 and r["bit_exact"] and mp["policy"] == "CFS" and mp["periods"] == 300
     assert [c["cpu"] for c in mp["per_cpu"]] == sorted(os.sched_getaffinity(0))
     assert all(0.0 <= c["taken_over_1_ms_fraction"] <= c["taken_fraction"] < 1.0 for c in mp["per_cpu"])
+    assert all(c["steal_ms"] is not None and c["steal_ms"] >= 0 for c in mp["per_cpu"])
     for bad in (["--target", "host", "--gen", str(exact_gen), "--probe-machine", "1"], rt + ["--probe-machine", "0"]):
         code, _, err = cli_json(bad, capsys, monkeypatch)
         assert code == 2 and "--probe-machine" in err, (bad, err)

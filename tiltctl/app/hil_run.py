@@ -318,7 +318,9 @@ def _print_hil(result: dict, target: str) -> None:
             print(f"  machine probe ({mp['seconds']:g} s spinning under {mp['policy']} just before, hil/rtsched.py): "
                   + ", ".join(f"CPU {c['cpu']} taken {100 * c['taken_fraction']:.2f} % of the time, "
                               f"{c['over_1_ms']} gaps over 1 ms ({100 * c['taken_over_1_ms_fraction']:.2f} %, max "
-                              f"{c['max_ms']:.1f} ms)" for c in mp["per_cpu"])
+                              f"{c['max_ms']:.1f} ms)" + ("" if c.get("steal_ms") is None else
+                                                          f", the hypervisor's steal {c['steal_ms']:.0f} ms")
+                              for c in mp["per_cpu"])
                   + f"; the machine alone would cost about {mp['misses_estimate']} of {mp['periods']} periods "
                     "(an estimate)")
         lb = rt.get("link_budget")
