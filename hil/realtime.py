@@ -176,14 +176,14 @@ def run_realtime(transport, traj: dict, dt: float, n_steps: int, plant_step, x0,
         held = HeldUp()
 
         def take(deadline: float) -> None:
-            """Read replies until the monotonic time ``deadline`` (select, then a spin)."""
+            """Read replies until the monotonic time ``deadline`` (select, then a spin); past it, what
+            has arrived is still read once, so a harness catching up after a stall stamps each reply
+            when it first could, not when it is back on schedule."""
             nonlocal stale, failsafe
             while True:
                 now = time.perf_counter()
                 held.mark(now)
                 left = deadline - now
-                if left <= 0:
-                    return
                 wait = max(0.0, left - spin_s) if sock is not None else 0.0
                 if wait > 0:
                     select.select([sock], [], [], wait)
@@ -201,6 +201,8 @@ def run_realtime(transport, traj: dict, dt: float, n_steps: int, plant_step, x0,
                         else:
                             stale += 1
                     m = link.recv(0.0)
+                if left <= 0:
+                    return
 
         t0 = time.perf_counter() + lead_s
         take(t0)

@@ -131,29 +131,44 @@ def test_delayed_replies_are_misses_held_and_still_bit_exact(exact_gen):
 
 class StallingHarness(TransportWrapper):
     """The harness itself held up: after writing the TILT_STEP_IN of each step in ``steps`` its
-    thread spins for ``stall_s`` (as when its CPU is taken), while the target answers on time."""
+    thread sleeps ``stall_s`` (as when it is taken off its CPU), while the target is free to answer.
+    ``answered[k]``: the target's reply was waiting to be read when the harness came back."""
 
     def __init__(self, inner, steps, stall_s=0.003):
         super().__init__(inner)
         self._steps, self._stall = set(steps), stall_s
+        self.answered = {}
 
     def write(self, data: bytes) -> None:
+        import select
+        from hil.realtime import _selectable
         self.inner.write(data)
         if len(data) > 12 and frame_msgid(data) == STEP_IN_ID and frame_step(data) in self._steps:
-            end = time.perf_counter() + self._stall
-            while time.perf_counter() < end:
-                pass
+            time.sleep(self._stall)
+            fd = _selectable(self.inner)
+            self.answered[frame_step(data)] = bool(select.select([fd], [], [], 0)[0])
 
 
 def test_misses_of_a_held_up_harness_are_the_harness_s(exact_gen):
     stalled = list(range(50, 1000, 97))
-    r = rt_run(exact_gen, duration=1.0, limit=0, transport=lambda t: StallingHarness(t, stalled))
+    wrappers = []
+
+    def wrap(t):
+        # 8 ms: catching up takes the harness a few periods of work, so a reply read only once it is
+        # back on schedule (not as soon as it could be) is stamped too late for its stall to explain
+        wrappers.append(StallingHarness(t, stalled, stall_s=0.008))
+        return wrappers[-1]
+
+    r = rt_run(exact_gen, duration=1.0, limit=0, transport=wrap)
     res, rt = r["_lockstep"], r["realtime"]
     miss, ours = res.extra["deadline_miss"], res.extra["harness_miss"]
-    # the reply to a stalled step is read only after the stall: a miss, and the harness's
-    assert miss[stalled].all() and ours[stalled].all(), [k for k in stalled if not ours[k]]
-    assert rt["harness_held_up"]["over_1_ms"] >= len(stalled)
-    assert res.extra["harness_lost_s"][stalled].min() >= 0.0025
+    # every stall is in the harness's lost time, and the reply to a stalled step, read after it, missed
+    assert res.extra["harness_lost_s"][stalled].min() >= 0.0075, res.extra["harness_lost_s"][stalled]
+    assert miss[stalled].all() and rt["harness_held_up"]["over_1_ms"] >= len(stalled)
+    # where the target had answered before the harness came back, the miss is the harness's (a loaded
+    # machine may delay the target too: those steps are left to the rule)
+    answered = [k for k, a in wrappers[0].answered.items() if a]
+    assert answered and ours[answered].all(), [k for k in answered if not ours[k]]
     assert (r["bit_exact"], r["exit_status"]) == (True, 1)
     assert_accounted(r)
 
