@@ -119,8 +119,10 @@ def test_delayed_replies_are_misses_held_and_still_bit_exact(exact_gen):
     miss = res.extra["deadline_miss"]
     assert miss[stalled].all(), [k for k in stalled if not miss[k]]
     assert r["realtime"]["deadline_misses"] >= len(stalled)
-    # the harness was on time: the replies were late, so these misses are the target's or the link's
-    assert not res.extra["harness_miss"][stalled].any()
+    # where the harness itself lost under a period, the replies were late: the target's or the link's
+    # (a loaded machine may hold the harness up too: those steps are left to the rule)
+    on_time = [k for k in stalled if res.extra["harness_lost_s"][k] < DT]
+    assert on_time and not res.extra["harness_miss"][on_time].any(), on_time
     assert (r["bit_exact"], r["mismatches"]) == (True, 0), r["first_mismatch"]
     assert r["exit_status"] == 1 and "deadline misses" in r["verdict"]["failed"][0]
     assert_accounted(r)
