@@ -35,6 +35,14 @@ def test_collect_envelope_design_splits_by_flight(tmp_path):
     ds = dataset.load(tmp_path)
     assert ds.meta["design"]["kind"] == "envelope" and len(ds.arrays["t"]) == 10 * 10
     assert ds.meta["challenged_flights"] == [2, 4, 6, 8, 10]
+    assert ds.meta["corner_flights"] == [1, 2] and ds.meta["design"]["corners"] == 2
+    # the corner flights' references are the corner's: |rate| of each axis = top amplitude x top frequency
+    top = np.array([5, 5, 5, np.radians(30), np.radians(30), np.radians(360)]) * 0.5
+    for f in (1, 2):
+        rate0 = ds.arrays["xd_dot"][(ds.arrays["maneuver"] == f) & (ds.arrays["t"] == 0)][0]
+        np.testing.assert_allclose(np.abs(rate0), top, rtol=1e-12)
+    rate0 = ds.arrays["xd_dot"][(ds.arrays["maneuver"] == 3) & (ds.arrays["t"] == 0)][0]
+    assert (np.abs(rate0) < top).all()
     per_split = {s: set(np.unique(ds.splits[s]["maneuver"])) for s in ("train", "validation", "test")}
     assert [len(per_split[s]) for s in ("train", "validation", "test")] == [8, 1, 1]
     assert set.union(*per_split.values()) == set(range(1, 11))
@@ -46,6 +54,13 @@ def test_collect_envelope_design_splits_by_flight(tmp_path):
     assert np.abs(ds.arrays["xbar_ddot"][~nominal] - pred[~nominal]).max() > 0.1
     bad = run("collect", "--out", str(tmp_path / "x"), "--challenged", "--no-progress")
     assert bad.returncode == 2 and "--design paper" in bad.stderr
+    for argv, msg in ((["--corners", "9"], "--corners: expected 0 to the 8 training flights of --flights 10, found 9"),
+                      (["--corners", "-1"], "--corners: expected 0 to the 8"),
+                      (["--design", "paper", "--corners", "1"], "--corners")):
+        bad = run("collect", "--out", str(tmp_path / "y"), "--flights", "10", *argv, "--no-progress") \
+            if argv[0] != "--design" else run("collect", "--out", str(tmp_path / "y"), *argv, "--no-progress")
+        assert bad.returncode == 2 and msg in bad.stderr, (argv, bad.stderr)
+        assert not (tmp_path / "y").exists()
 
 
 def test_collect_writes_a_versioned_set(tiny_data):

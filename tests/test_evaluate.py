@@ -29,6 +29,34 @@ def test_envelope_draws_within_the_paper_ranges_deterministically():
         trajectory.Envelope.from_dict({"wobble": 1})
 
 
+def test_corner_flights_fly_the_top_of_every_range_and_leave_the_others_alone():
+    env = trajectory.PAPER_ENVELOPE
+    plain, cornered = env.draw(12, seed=3), env.draw(12, seed=3, corners=[0, 5])
+    assert [t for k, t in enumerate(cornered) if k not in (0, 5)] == [t for k, t in enumerate(plain)
+                                                                      if k not in (0, 5)]
+    for k in (0, 5):
+        c, p = cornered[k], plain[k]
+        assert np.allclose(np.abs(c.amplitude), [5, 5, 5, np.radians(30), np.radians(30), np.radians(360)])
+        assert c.frequency == (0.5,) * 6 and c.name.startswith("corner")
+        assert np.array_equal(np.sign(c.amplitude), np.sign(p.amplitude))     # signs drawn as usual
+    # the uniform draws come near the top of the roll and pitch range but never reach it
+    amp = np.abs([t.amplitude for t in env.draw(200, seed=3)])[:, 3:5]
+    assert amp.max() < np.radians(30)
+
+
+def test_envelope_design_corners():
+    from tiltctl.learning.dataset import EnvelopeDesign, split_of
+    d = EnvelopeDesign()
+    assert d.corners == 2 and d.corner_flights() == [0, 1]           # the first two training flights
+    assert all(split_of(i, 50, d.split) == "train" for i in d.corner_flights())
+    assert EnvelopeDesign(corners=0).corner_flights() == []
+    assert EnvelopeDesign(flights=10, corners=4).corner_flights() == [0, 1, 2, 4]     # flight 3 validates
+    small = EnvelopeDesign(flights=3)
+    assert len(small.corner_candidates()) == 1 and small.corners == 1     # the default: at most the training flights
+    with pytest.raises(ValueError, match="corners: expected an integer from 0 to the 1 training flights"):
+        EnvelopeDesign(flights=3, corners=2)
+
+
 class _Falling:
     """A 'learned controller' that stops the rotors: it diverges (falls 5 m) in about a second."""
     stateful = False

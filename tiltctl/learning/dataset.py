@@ -126,7 +126,13 @@ class EnvelopeDesign:
     draw_seed + flight index), the others the nominal one, so the states include disturbed ones.
     Whole flights go to the splits (interleaved, 80 / 10 / 10 %), so validation and test are
     trajectories the nets never saw.  The "maneuver" column holds the flight number (1..flights),
-    meta["usage"] its split.  The evaluation (tiltctl evaluate) draws with other seeds (0 by default)."""
+    meta["usage"] its split.  The evaluation (tiltctl evaluate) draws with other seeds (0 by default).
+
+    The first ``corners`` training flights fly the envelope's corner (Envelope.draw's ``corners``:
+    every amplitude and frequency at the top of its range; with challenged_every 2, one nominal and
+    one challenged; None: 2, or every training flight when there are fewer). Uniform draws never reach the top: without them the training box (the PDP's
+    validity envelope) stopped about 0.5 deg short of the 30 deg roll and pitch amplitudes, and the
+    paper's test maneuver, which flies them, was flagged outside on its peaks."""
 
     flights: int = 50
     duration: float = 20.0
@@ -134,10 +140,17 @@ class EnvelopeDesign:
     draw_seed: int = 1000
     challenged_every: int = 2
     split: tuple = (0.8, 0.1, 0.1)
+    corners: int | None = None
 
     def __post_init__(self):
         if not (isinstance(self.flights, int) and self.flights >= 3):
             raise ValueError(f"flights: expected an integer >= 3 (one per split at least), found {self.flights!r}")
+        n_train = len(self.corner_candidates())
+        if self.corners is None:
+            object.__setattr__(self, "corners", min(2, n_train))
+        if not (isinstance(self.corners, int) and 0 <= self.corners <= n_train):
+            raise ValueError(f"corners: expected an integer from 0 to the {n_train} training flights, "
+                             f"found {self.corners!r}")
         if not (self.duration > 0 and self.log_dt > 0 and self.duration >= self.log_dt):
             raise ValueError(f"duration, log_dt: expected positive seconds, duration >= log_dt, found "
                              f"{self.duration!r}, {self.log_dt!r}")
@@ -145,6 +158,13 @@ class EnvelopeDesign:
     @property
     def samples(self) -> int:
         return self.flights * int(round(self.duration / self.log_dt))
+
+    def corner_candidates(self) -> list[int]:
+        return [i for i in range(self.flights) if split_of(i, self.flights, self.split) == "train"]
+
+    def corner_flights(self) -> list[int]:
+        """The flights (0-based) that fly the envelope's corner: the first ``corners`` training ones."""
+        return self.corner_candidates()[:self.corners]
 
 
 def split_of(i: int, n: int, fractions) -> str:
@@ -160,7 +180,7 @@ def collect_envelope(controller, design: EnvelopeDesign = EnvelopeDesign(), enve
                      progress: bool = False, controller_name: str = "smc") -> Dataset:
     """Fly ``design`` (nominal flights in one batch, challenged ones in another) and log them."""
     envelope = envelope or trajectory.PAPER_ENVELOPE
-    trajs = envelope.draw(design.flights, design.draw_seed)
+    trajs = envelope.draw(design.flights, design.draw_seed, corners=design.corner_flights())
     log_every = int(round(design.log_dt / dt))
     challenged = [design.challenged_every > 0 and i % design.challenged_every == design.challenged_every - 1
                   for i in range(design.flights)]
@@ -192,6 +212,7 @@ def collect_envelope(controller, design: EnvelopeDesign = EnvelopeDesign(), enve
         "design": {**dataclasses.asdict(design), "kind": "envelope"}, "envelope": envelope.to_dict(),
         "challenges": Challenges.parse(None, all_on=True).names,
         "challenged_flights": [i + 1 for i, c in enumerate(challenged) if c],
+        "corner_flights": [i + 1 for i in design.corner_flights()],
         "seed": design.draw_seed, "duration_s": design.duration, "log_dt_s": design.log_dt, "control_dt_s": dt,
         "usage": usage, "samples_per_maneuver": counts,
         "samples_per_split": {s: sum(c for m, c in counts.items() if usage[m] == s) for s in SPLITS},

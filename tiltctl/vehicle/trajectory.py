@@ -164,19 +164,26 @@ class Envelope:
         if self.frequency[0] < 0 or any(lo < 0 for lo, _ in self.amplitude):
             raise TrajectoryError("envelope: amplitude and frequency ranges must be >= 0")
 
-    def draw(self, n: int, seed: int = 0) -> list[Sinusoid]:
-        """n trajectories, the same for the same (n, seed); the k-th does not depend on n."""
+    def draw(self, n: int, seed: int = 0, corners=()) -> list[Sinusoid]:
+        """n trajectories, the same for the same (n, seed); the k-th does not depend on n. The k-th for
+        k in ``corners`` flies the envelope's corner: every |amplitude| and frequency at the top of its
+        range (signs and phases drawn as usual), which uniform draws come near but never reach; the
+        others are the same with or without ``corners``."""
         rng = np.random.default_rng([seed, 0x454E56])          # "ENV": the draw's own stream
+        corners = set(corners)
         out = []
         for k in range(n):
             amp = np.array([rng.uniform(*r) for r in self.amplitude])
             nu = rng.uniform(*self.frequency, 6)
+            if k in corners:
+                amp, nu = np.array([hi for _, hi in self.amplitude]), np.full(6, self.frequency[1])
             sign = rng.choice([-1.0, 1.0], 6) if self.signed else np.ones(6)
             ph = np.radians(rng.uniform(*self.phase, 6))
             off = np.array([rng.uniform(*r) for r in self.offset])
             amp = amp * sign
             amp[3:], off[3:] = np.radians(amp[3:]), np.radians(off[3:])
-            out.append(Sinusoid(tuple(amp), tuple(nu), tuple(ph), tuple(off), name=f"random {seed}:{k}"))
+            out.append(Sinusoid(tuple(amp), tuple(nu), tuple(ph), tuple(off),
+                                name=f"{'corner' if k in corners else 'random'} {seed}:{k}"))
         return out
 
     def to_dict(self) -> dict:

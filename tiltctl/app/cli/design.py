@@ -1,6 +1,8 @@
 """The design-world commands: simulate, collect, train, export."""
 from __future__ import annotations
 
+import dataclasses
+
 import json
 import sys
 from pathlib import Path
@@ -74,8 +76,8 @@ def cmd_collect(args) -> dict:
     from tiltctl.vehicle.trajectory import Envelope, PAPER_ENVELOPE
     from tiltctl.control.smc import SMC
     if args.design == "paper":
-        if args.flights is not None or args.envelope:
-            raise CliError("--flights and --envelope apply to --design envelope, not paper")
+        if args.flights is not None or args.envelope or args.corners is not None:
+            raise CliError("--flights, --corners and --envelope apply to --design envelope, not paper")
         ch = Challenges.parse(args.challenge, args.challenged)
         ds = dataset.collect(SMC(), duration=args.duration or 200.0, log_dt=args.log_dt, challenges=ch,
                              seed=1 if args.seed is None else args.seed, progress=not args.no_progress,
@@ -87,6 +89,12 @@ def cmd_collect(args) -> dict:
         env = Envelope.load(args.envelope) if args.envelope else PAPER_ENVELOPE
         design = dataset.EnvelopeDesign(flights=args.flights or 50, duration=args.duration or 20.0,
                                         log_dt=args.log_dt, draw_seed=1000 if args.seed is None else args.seed)
+        n_train = len(design.corner_candidates())
+        if args.corners is not None and not 0 <= args.corners <= n_train:
+            raise CliError(f"--corners: expected 0 to the {n_train} training flights of --flights "
+                           f"{design.flights}, found {args.corners}")
+        if args.corners is not None:
+            design = dataclasses.replace(design, corners=args.corners)
         ds = dataset.collect_envelope(SMC(), design, env, progress=not args.no_progress,
                                       controller_name=args.controller)
     out = dataset.save(ds, args.out)
@@ -245,6 +253,10 @@ def register(sub) -> None:
     p.add_argument("--controller", choices=("smc",), default="smc",
                    help="the controller that flies the maneuvers (smc: the exact-model SMC)")
     p.add_argument("--flights", type=int, metavar="N", help="envelope design: number of flights (default 50)")
+    p.add_argument("--corners", type=int, metavar="K",
+                   help="envelope design: the first K training flights fly the envelope's corner, every amplitude "
+                        "and frequency at the top of its range (default 2: one nominal, one challenged), so the "
+                        "training box reaches the envelope's edges")
     p.add_argument("--envelope", metavar="FILE", help="envelope design: a JSON envelope (trajectory.Envelope fields; "
                    "default the paper's ranges)")
     p.add_argument("--duration", type=positive_arg, default=None, metavar="S",
