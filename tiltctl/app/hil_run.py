@@ -122,22 +122,23 @@ def python_design(art: ControllerArtefact, source: str):
         return controllers.make("smc")
     if source == "exported":
         return None
-    outside = "fly"                      # the export's policy beyond the envelope (its manifest)
-    if art.gen and (Path(art.gen) / "manifest.json").is_file():
-        import json
-        outside = json.loads((Path(art.gen) / "manifest.json").read_text()).get("envelope", {}).get("policy", "fly")
+    # the export's policy beyond the envelope (its manifest)
+    outside = export_manifest(art.gen).get("envelope", {}).get("policy", "fly") if art.gen else "fly"
     return controllers.SMC(source=controllers.neural_source(source, outside=outside))
+
+
+def export_manifest(gen: Path) -> dict:
+    """An export folder's manifest.json ({} when it has none)."""
+    import json
+    manifest = Path(gen) / "manifest.json"
+    return json.loads(manifest.read_text()) if manifest.is_file() else {}
 
 
 def export_envelope(gen: Path):
     """The envelope the export compiled in (its manifest's float32 boxes, in the model's input mode),
     as a learning.envelope.Envelope; None when the export checks none (the exact model, an old PDP)."""
-    import json
     from tiltctl.learning.envelope import VERSION, Envelope, input_names
-    manifest = Path(gen) / "manifest.json"
-    if not manifest.is_file():
-        return None
-    m = json.loads(manifest.read_text())
+    m = export_manifest(gen)
     env, mode = m.get("envelope") or {}, (m.get("model_meta") or {}).get("input_mode")
     if not env.get("checked") or mode is None:
         return None
