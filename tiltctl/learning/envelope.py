@@ -86,13 +86,17 @@ class Envelope:
         data = (meta or {}).get("envelope")
         return None if data is None else cls(data)
 
+    def _inputs(self, w: str, x12: np.ndarray):
+        """The ``w`` net's inputs at states ``x12`` (float64) and its float32 bounds lo, hi."""
+        lo, hi = (np.array(b) for b in self.bounds32[w])
+        return input_features(w, self.mode, x12), lo, hi
+
     def outside_inputs(self, x12) -> dict:
         """{net: (B, n_in) bool}: which checked input of which net is outside its bounds."""
         x12 = np.atleast_2d(np.asarray(x12, dtype=np.float64))
         out = {}
         for w in ("a", "G"):
-            f = input_features(w, self.mode, x12)
-            lo, hi = (np.array(b) for b in self.bounds32[w])
+            f, lo, hi = self._inputs(w, x12)
             with np.errstate(invalid="ignore"):
                 out[w] = ~((f >= lo) & (f <= hi)) & self.checked[w]
         return out
@@ -103,9 +107,8 @@ class Envelope:
         x12 = np.atleast_2d(np.asarray(x12, dtype=np.float64))
         near = np.zeros(x12.shape[0], dtype=bool)
         for w in ("a", "G"):
-            f = input_features(w, self.mode, x12)
-            for b in self.bounds32[w]:
-                b = np.array(b)
+            f, lo, hi = self._inputs(w, x12)
+            for b in (lo, hi):
                 near |= ((np.abs(f - b) <= rel * np.maximum(np.abs(b), 1.0)) & self.checked[w]).any(axis=1)
         return near
 
@@ -116,8 +119,7 @@ class Envelope:
         x12 = np.atleast_2d(np.asarray(x12, dtype=np.float64))
         rows = []
         for w in ("a", "G"):
-            f = input_features(w, self.mode, x12)
-            lo, hi = (np.array(b) for b in self.bounds32[w])
+            f, lo, hi = self._inputs(w, x12)
             with np.errstate(invalid="ignore"):
                 below, above = (f < lo) & self.checked[w], (f > hi) & self.checked[w]
             past = np.where(below, lo - f, 0.0) + np.where(above, f - hi, 0.0)
