@@ -85,16 +85,18 @@ class HeldUp:
 
     def lost_between(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """The time lost within each window [a_i, b_i] (the stretches are disjoint and in order)."""
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        if not self.starts:
+            return np.zeros_like(a)
         starts, ends = np.asarray(self.starts), np.asarray(self.ends)
         cum = np.concatenate([[0.0], np.cumsum(ends - starts)])
 
         def before(t: np.ndarray) -> np.ndarray:
             i = np.searchsorted(ends, t)                    # stretches 0..i-1 end before t
-            into = np.clip(t - starts[np.minimum(i, len(starts) - 1)], 0.0, None) if len(starts) else 0.0
+            into = np.clip(t - starts[np.minimum(i, len(starts) - 1)], 0.0, None)
             return cum[i] + np.where(i < len(starts), into, 0.0)
 
-        a, b = np.asarray(a, float), np.asarray(b, float)
-        return np.where(b > a, before(b) - before(a), 0.0) if len(starts) else np.zeros_like(a)
+        return np.where(b > a, before(b) - before(a), 0.0)
 
     def summary(self) -> dict:
         lost = np.asarray(self.ends) - np.asarray(self.starts)
