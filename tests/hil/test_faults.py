@@ -208,3 +208,130 @@ def test_qemu_failsafe_link_cut_real_controller(exact, tmp_path):
     elf = build_firmware("m4f-rt", exact)
     _cut_run(lambda: QemuTransport(elf, icount="shift=7,align=off,sleep=on", log_path=tmp_path / "q.log"),
              exact, 30, 15, 0.4)
+
+
+# -- the accounting rule row by row (reconcile), on a host that miscounts ---------------------------
+
+def test_reconcile_sees_a_host_that_miscounts_its_resends(exact):
+    """A real faulty host flight reconciles; the same flight with the host's resend count off by one
+    either way fails on the resends row alone (the expected resends are the injector's, never the
+    host's own count)."""
+    from hil.faults import reconcile
+    traj, make_plant = _scenario()
+    out = run_target("host", exact, traj_dict(traj), DT, 300, make_plant, np.zeros(6), np.zeros(6),
+                     fault_rate=0.08, fault_seed=4)
+    res, inj = out["result"], out["faults_injected"]
+    assert reconcile(inj, res)["match"] and inj["resends_seen"] > 0, out["fault_accounting"]
+    honest = res.retries
+    for off in (1, -1):
+        res.retries = honest + off
+        acc = reconcile(inj, res)
+        assert acc["match"] is False and acc["mismatched"] == ["resends"], acc
+        assert acc["expected"]["resends"] == inj["resends_seen"] and acc["observed"]["resends"] == honest + off
+
+
+class _Counted:
+    """A LockstepResult's counters only (what reconcile reads)."""
+
+    def __init__(self, retries, stale, bad_frames, before, after):
+        self.retries, self.stale, self.bad_frames = retries, stale, bad_frames
+        self.extra = {"status_before": before}
+        self.link_status = after
+
+
+# Every count different (and most of them prime) so that a sign or a term swapped in a row changes it.
+_INJ = {"h2t": {"drop": 2, "bitflip": 3, "truncate": 5, "duplicate": 7, "reorder": 11, "delay": 13, "garbage": 17},
+        "t2h": {"drop": 19, "bitflip": 23, "truncate": 29, "duplicate": 31, "reorder": 37, "delay": 41, "garbage": 43},
+        "garbage_bytes": {"h2t": 101, "t2h": 103}, "filler_consumed": 59, "filler_bytes": 307,
+        "resends_seen": 97, "spurious": 47, "unrecovered": 0, "late_out_of_order": 53}
+_TARGET_KEYS = ("bad_crc", "out_of_order", "repeats", "parse_errors", "unknown_id", "failsafe_count")
+
+
+def _consistent(inj=_INJ):
+    """The host and target counts that the rule of hil/faults.py's docstring asks for, written out
+    here from the docstring (not from reconcile), over a target whose counters did not start at 0."""
+    h, t, late, sp = inj["h2t"], inj["t2h"], inj["late_out_of_order"], inj["spurious"]
+    delta = {"bad_crc": h["bitflip"] + h["truncate"], "out_of_order": late,
+             "repeats": (h["duplicate"] + h["reorder"] + h["delay"] - late)
+             + (t["drop"] + t["bitflip"] + t["truncate"] + t["reorder"] + t["delay"]) + sp,
+             "parse_errors": inj["garbage_bytes"]["h2t"] + inj["filler_bytes"] - inj["filler_consumed"],
+             "unknown_id": 0, "failsafe_count": 0}
+    before = {k: 1000 + 10 * i for i, k in enumerate(_TARGET_KEYS)}
+    after = {k: before[k] + delta[k] for k in _TARGET_KEYS}
+    stale = (h["duplicate"] + h["reorder"] + h["delay"] - late) + (t["duplicate"] + t["reorder"] + t["delay"]) + sp
+    return _Counted(inj["resends_seen"], stale, t["bitflip"] + t["truncate"] + t["garbage"], before, after)
+
+
+def test_reconcile_holds_on_the_counts_the_rule_asks_for():
+    from hil.faults import reconcile
+    acc = reconcile(_INJ, _consistent())
+    assert acc["match"] is True and acc["mismatched"] == [], acc
+    assert acc["expected"] == acc["observed"] and acc["spurious_timeouts"] == _INJ["spurious"]
+    assert acc["expected"]["target_repeats"] == (7 + 11 + 13 - 53) + (19 + 23 + 29 + 37 + 41) + 47
+    assert acc["expected"]["target_parse_errors"] == 101 + 307 - 59
+
+
+@pytest.mark.parametrize("row, where, key", [
+    ("resends", "host", "retries"), ("host_discarded", "host", "stale"), ("host_bad_frames", "host", "bad_frames"),
+    *[(f"target_{k}", "target", k) for k in _TARGET_KEYS]])
+@pytest.mark.parametrize("off", [1, -1])
+def test_each_row_fails_on_its_own_count(row, where, key, off):
+    """One count of the host or of the target off by one, either way: that row and no other fails."""
+    from hil.faults import reconcile
+    res = _consistent()
+    if where == "host":
+        setattr(res, key, getattr(res, key) + off)
+    else:
+        res.link_status[key] += off
+    acc = reconcile(_INJ, res)
+    assert acc["match"] is False and acc["mismatched"] == [row], acc
+    if where == "target":                       # the same seen as a counter that started one higher
+        res.link_status[key] -= off
+        res.extra["status_before"][key] -= off
+        assert reconcile(_INJ, res)["mismatched"] == [row]
+
+
+@pytest.mark.parametrize("kind", ["h2t", "t2h", "garbage_bytes", "filler_consumed", "filler_bytes", "resends_seen",
+                                  "spurious", "late_out_of_order"])
+def test_each_injector_count_is_used(kind):
+    """One more fault of any kind (or one more of the injector's other counts) than the host and the
+    target account for: some row fails. (A dropped host frame costs only its resend, which the
+    injector counts in resends_seen, and host garbage counts by its bytes: no row of their own.)"""
+    import copy
+    from hil.faults import KINDS, reconcile
+    res = _consistent()
+    keys = KINDS if kind in ("h2t", "t2h") else ("h2t",) if kind == "garbage_bytes" else (None,)
+    for k in keys:
+        if kind == "h2t" and k in ("drop", "garbage"):
+            continue
+        inj = copy.deepcopy(_INJ)
+        if k is None:
+            inj[kind] += 1
+        else:
+            inj[kind][k] += 1
+        acc = reconcile(inj, res)
+        if kind == "t2h" and k == "drop":
+            assert acc["mismatched"] == ["target_repeats"], (kind, k, acc)
+        assert acc["match"] is False, (kind, k, acc)
+
+
+def test_an_unrecovered_fault_or_a_missing_status_fails():
+    import copy
+    from hil.faults import reconcile
+    inj = copy.deepcopy(_INJ)
+    inj["unrecovered"] = 1
+    acc = reconcile(inj, _consistent())
+    assert acc["match"] is False and acc["mismatched"] == ["unrecovered_faults"]
+    for gone in ("before", "after"):
+        res = _consistent()
+        if gone == "before":
+            res.extra["status_before"] = {}
+        else:
+            res.link_status = None
+        acc = reconcile(_INJ, res)
+        assert acc["match"] is False, gone
+    # a target that starts from zero and ends consistent still matches (the rule needs both reports)
+    res = _consistent()
+    res.extra["status_before"] = {"bad_crc": 0}
+    res.link_status = {k: v - 1000 - 10 * i for i, (k, v) in enumerate(res.link_status.items())}
+    assert reconcile(_INJ, res)["match"] is True
