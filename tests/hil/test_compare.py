@@ -56,3 +56,25 @@ def test_runs_compare_the_status_of_every_step():
                           "b_hex": "0x00000001"}
     c = _run(status=-1)                      # a negative status keeps its sign in the report
     assert compare_runs(a, c)["first"]["b"] == -1
+
+
+def test_compare_step_sees_a_status_only_difference():
+    """The check the soak makes at every step: the whole command, the status included. Equal bits:
+    None; the same w and beta with another status (flagged outside the envelope, the safe output):
+    the status, by value and bits; a w or beta one ulp off: that field."""
+    from hil.compare import compare_step
+    w, beta = np.full(4, 640.0, np.float32), np.linspace(-0.1, 0.2, 4).astype(np.float32)
+    assert compare_step(7, (w, beta, 0), (w.copy(), beta.copy(), 0)) is None
+    assert compare_step(7, (w, beta, 2), (w, beta, 2)) is None
+    for a, b in ((0, 2), (2, -4), (-4, 2), (0, 1)):
+        assert compare_step(9, (w, beta, a), (w, beta, b)) == {
+            "step": 9, "field": "status", "a": a, "b": b, "a_hex": f"0x{a & 0xFFFFFFFF:08x}",
+            "b_hex": f"0x{b & 0xFFFFFFFF:08x}"}
+    for i, field in ((0, "w0"), (3, "w3")):
+        w2 = w.copy()
+        w2[i] = np.nextafter(w2[i], np.float32(np.inf))
+        r = compare_step(3, (w, beta, 0), (w2, beta, 0))
+        assert r["field"] == field and r["step"] == 3 and r["b"] == float(w2[i])
+    b2 = beta.copy()
+    b2[3] = -b2[3]
+    assert compare_step(4, (w, beta, 5), (w, b2, 6))["field"] == "beta3"   # the first field in order

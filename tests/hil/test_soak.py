@@ -135,3 +135,16 @@ def test_streaming_plant_metrics_equal_the_recorded(challenged):
         assert a["diverged"] is b["diverged"] is diverges and a["t_diverge"] == b["t_diverge"]
         assert np.allclose(a["tt_mae_axes"], b["tt_mae_axes"], rtol=1e-9, atol=0)
         assert a["tt_mae"] == pytest.approx(b["tt_mae"], rel=1e-9)
+
+
+def test_soak_status_only_mismatch_exit_1(exact, tmp_path, capsys, monkeypatch):
+    """A firmware whose law reports saturated on every step: w and beta are the same bits, only the
+    status differs, and the soak's step-by-step check fails on it (exit 1)."""
+    from test_verdicts import always_saturated
+    fw = variant(exact, tmp_path / "sat", always_saturated)
+    code, r, _ = run_cli(SOAK + ["--duration", "0.3"], capsys, monkeypatch, firmware_gen=fw)
+    assert code == 1 and r["bit_exact"] is False and r["faults_match"] is True
+    assert r["mismatches"] == r["steps"] == 300                 # every step, and only its status
+    assert r["first_mismatch"] == {"step": 0, "field": "status", "a": 1, "b": 0, "a_hex": "0x00000001",
+                                   "b_hex": "0x00000000"}
+    assert r["verdict"]["failed"] == ["not bit-exact vs SIL: 300 steps differ, first at step 0 (status)"]
