@@ -5,6 +5,7 @@ import json
 import subprocess
 
 import numpy as np
+import pytest
 
 from hil.budget import check_budget, load_budget, stack_analysis
 from hil.lockstep import run_lockstep
@@ -52,3 +53,81 @@ def test_recursion_and_indirect_calls_are_errors(tmp_path):
     rep = stack_analysis(tmp_path, {"roots": ["Reset_Handler"]})
     assert any(e.startswith("recursion") for e in rep["errors"]), rep
     assert any("indirect call" in e for e in rep["errors"]), rep
+
+
+COSTS = np.arange(1, 1001)          # max 1000, p99 990.01, median 500.5
+
+
+def _budget_file(tmp_path, name, edit):
+    b = load_budget()
+    edit(b)
+    p = tmp_path / f"{name}.json"
+    p.write_text(json.dumps(b))
+    return p
+
+
+def _at_figures(rep):
+    """Setters that put each limit of a budget exactly at the figure ``rep`` measured, plus ``off``."""
+    return {"flash_bytes": lambda b, off: b.update(flash_bytes_max=rep["flash_bytes"] + off),
+            "ram_bytes": lambda b, off: b.update(ram_bytes_max=rep["ram_bytes"] + off),
+            "stack_bytes": lambda b, off: b.update(stack_bytes_max=rep["stack_bytes"] + off),
+            "sram_bytes": lambda b, off: b.update(regions={"sram": {"sections": [".data", ".bss"],
+                                                                    "bytes_max": rep["regions"]["sram"] + off}}),
+            "step_instructions_max": lambda b, off: b["step_cost_max"].update(instructions=1000 + off),
+            "step_instructions_p99": lambda b, off: b["step_cost_p99_max"].update(instructions=990.01 + off)}
+
+
+def test_each_limit_fails_on_its_own_and_holds_at_equality(m4f_elf, tmp_path):
+    """Every limit of the budget file, one at a time, one unit under the figure measured: that check
+    and no other fails (the RAM total included, not only flash and the step); exactly at the figure,
+    the whole budget holds (a limit is a maximum, inclusive)."""
+    require_tool("arm-none-eabi-size")
+    regions = _budget_file(tmp_path, "regions", lambda b: b.update(regions={"sram": {"sections": [".data", ".bss"],
+                                                                                       "bytes_max": 1 << 20}}))
+    rep = check_budget(m4f_elf, regions, step_costs=COSTS)
+    assert rep["ok"], rep["failed"]
+    assert rep["regions"]["sram"] == rep["memory"]["data_bytes"] + rep["memory"]["bss_bytes"] > 0
+    assert (rep["step_cost_max"], rep["step_cost_p99"]) == (1000, pytest.approx(990.01))
+    setters = _at_figures(rep)
+
+    def with_limits(off_for):
+        def edit(b):
+            for name, set_limit in setters.items():
+                set_limit(b, off_for.get(name, 0))
+        return edit
+
+    exact = check_budget(m4f_elf, _budget_file(tmp_path, "exact", with_limits({})), step_costs=COSTS)
+    assert exact["ok"] and exact["failed"] == [], exact["failed"]
+    assert {c["name"] for c in exact["checks"]} == set(setters)
+    for name in setters:
+        off = -0.001 if name == "step_instructions_p99" else -1
+        over = check_budget(m4f_elf, _budget_file(tmp_path, name, with_limits({name: off})), step_costs=COSTS)
+        assert over["ok"] is False and over["failed"] == [name], (name, over["failed"])
+        (c,) = [c for c in over["checks"] if c["name"] == name]
+        assert c["ok"] is False and c["limit"] < c["value"]
+
+
+def test_p99_alone_over_its_limit_fails(m4f_elf, tmp_path):
+    """Every board file sets the p99 limit equal to the max limit, so there it cannot fail on its own:
+    a budget whose p99 limit is under the measured p99 while the max limit holds fails on p99 alone."""
+    require_tool("arm-none-eabi-size")
+    p = _budget_file(tmp_path, "p99", lambda b: (b["step_cost_max"].update(instructions=1000),
+                                                  b["step_cost_p99_max"].update(instructions=990)))
+    rep = check_budget(m4f_elf, p, step_costs=COSTS)
+    assert rep["ok"] is False and rep["failed"] == ["step_instructions_p99"], rep["failed"]
+    assert rep["step_instructions_max"] == 1000 and rep["step_instructions_p99"] == pytest.approx(990.01)
+
+
+def test_the_step_is_held_to_the_limit_of_its_unit(m4f_elf, tmp_path):
+    """Cycles are held to the cycles limit, not the instructions one; a unit the budget has no limit
+    for is an error, not a pass."""
+    require_tool("arm-none-eabi-size")
+    p = _budget_file(tmp_path, "units", lambda b: (b["step_cost_max"].update(instructions=10 ** 6, cycles=999),
+                                                    b["step_cost_p99_max"].update(instructions=10 ** 6, cycles=10 ** 6)))
+    cyc = check_budget(m4f_elf, p, step_costs=COSTS, cost_unit="cycles")
+    assert cyc["failed"] == ["step_cycles_max"] and cyc["step_instructions_max"] is None
+    assert cyc["step_max_period_fraction"] == 1000 / 168000
+    ins = check_budget(m4f_elf, p, step_costs=COSTS)
+    assert ins["ok"] and ins["step_max_period_fraction"] is None
+    ns = check_budget(m4f_elf, p, step_costs=COSTS, cost_unit="ns")
+    assert ns["ok"] is False and ns["failed"] == ["step costs in ns: the budget has a limit for cycles, instructions only"]
