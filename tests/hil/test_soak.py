@@ -148,3 +148,55 @@ def test_soak_status_only_mismatch_exit_1(exact, tmp_path, capsys, monkeypatch):
     assert r["first_mismatch"] == {"step": 0, "field": "status", "a": 1, "b": 0, "a_hex": "0x00000001",
                                    "b_hex": "0x00000000"}
     assert r["verdict"]["failed"] == ["not bit-exact vs SIL: 300 steps differ, first at step 0 (status)"]
+
+
+def leaks_a_page_a_step(text: str) -> str:
+    """The law allocates 4 KiB on every call and touches each of its cache lines: the commands are
+    the same bits, the firmware's resident set grows by a page a step."""
+    head = "    const float* const arg[7] = {xbar, xbar_dot, ref, a, g, beta_hat, dt};\n"
+    leak = ("    { volatile char* tilt_test_leak_ = (volatile char*)__builtin_malloc(4096u);\n"
+            "      if (tilt_test_leak_ != 0) { for (unsigned i_ = 0u; i_ < 4096u; i_ += 64u) { tilt_test_leak_[i_] = 1; } } }\n")
+    return text.replace(head, head + leak, 1)
+
+
+def test_soak_firmware_memory_growth_fails(exact, tmp_path):
+    """A firmware that leaks a page a step (~10 MiB after the warm-up of 3,000 steps, the limit is
+    FIRMWARE_RSS_GROWTH_KIB): still bit-exact and every fault counted, but the firmware's RSS is not
+    flat and the verdict fails on it alone."""
+    fw = variant(exact, tmp_path / "leak", leaks_a_page_a_step)
+    spec = soak.SoakSpec(ControllerArtefact(gen=exact), Flight(maneuver(1), 3.0), fault_rate=0.01,
+                         sample_every=250, firmware_gen=fw)
+    r = soak.run_soak(spec, progress=False)
+    m = r["memory"]["firmware_rss"]
+    assert r["bit_exact"] and r["faults_match"] and r["memory"]["harness_heap"]["flat"]
+    assert m["flat"] is False and m["growth"] > 100 * soak.FIRMWARE_RSS_GROWTH_KIB and r["exit_status"] == 1, m
+    assert r["verdict"]["failed"] == [f"firmware RSS (KiB) grew by {m['growth']} (limit "
+                                      f"{soak.FIRMWARE_RSS_GROWTH_KIB}) from step 500 to the end"]   # the first sample past 300
+
+
+def test_memory_verdict_limits_are_inclusive_and_measured_from_the_warmup():
+    """Each growth is the last sample less the first one at or after the warm-up step (not the first
+    sample, nor the largest), held to its limit inclusively; the harness's RSS is shown, not judged."""
+    limits = {"firmware_kib": soak.FIRMWARE_RSS_GROWTH_KIB, "heap_kib": soak.HARNESS_HEAP_GROWTH_KIB,
+              "py_blocks": soak.HARNESS_BLOCKS_GROWTH}
+    names = {"firmware_kib": "firmware_rss", "heap_kib": "harness_heap", "py_blocks": "harness_blocks"}
+
+    def samples(growth):
+        base = {"firmware_kib": 5000, "harness_kib": 90000, "heap_kib": 40000, "py_blocks": 300000}
+        start = {k: v - 777 for k, v in base.items()}           # before the warm-up: lower
+        peak = {k: v + 10 ** 7 for k, v in base.items()}        # a transient peak in the middle
+        end = {k: v + growth.get(k, 0) for k, v in base.items()}
+        return [{"step": 0, **start}, {"step": 100, **base}, {"step": 200, **peak}, {"step": 300, **end}]
+
+    at = soak.memory_verdict(samples({k: lim for k, lim in limits.items()}), warmup_step=50)
+    assert at["reference_step"] == 100
+    for key, lim in limits.items():
+        m = at[names[key]]
+        assert (m["growth"], m["growth_limit"], m["flat"]) == (lim, lim, True), (key, m)
+        assert m["start"] == samples({})[0][key] and m["max"] == samples({})[2][key]
+    assert at["harness_rss"]["flat"] is None and at["harness_rss"]["growth_limit"] is None
+    for key, lim in limits.items():
+        over = soak.memory_verdict(samples({key: lim + 1}), warmup_step=50)
+        assert [n for n in names.values() if over[n]["flat"] is False] == [names[key]], key
+    assert soak.memory_verdict(samples({}), warmup_step=10 ** 9)["reference_step"] == 0   # no sample after it
+    assert soak.memory_verdict(samples({}), warmup_step=100)["reference_step"] == 100
