@@ -130,3 +130,44 @@ def test_hil_says_which_inputs_left_the_box(gens, capsys):
 def _model_envelope(gens) -> dict:
     manifest = json.loads((Path(gens["fly"]) / "manifest.json").read_text())
     return json.loads((Path(manifest["model_dir"]) / "model.json").read_text())["envelope"]
+
+
+def _sil_against(gen, mil_model):
+    from tiltctl.app import hil_run
+    spec = hil_run.HilSpec(target="sil", controller=hil_run.ControllerArtefact(gen=gen, mil_model=mil_model),
+                           flight=hil_run.Flight(maneuver(5), duration=STEPS * DT))
+    return hil_run.run(spec, progress_print=False)
+
+
+def test_sil_fails_when_only_the_design_flags_the_envelope(gens):
+    """SIL of the C whose box is 1000 times wider (it never flags) against the design of the narrow
+    box (fly on: the same commands): only the status differs, on steps far from any bound, and the
+    SIL verdict fails on that row alone."""
+    model = Path(json.loads((Path(gens["fly"]) / "manifest.json").read_text())["model_dir"])
+    same = _sil_against(gens["fly"], model)
+    assert same["exit_status"] == 0 and same["command_difference"]["envelope_flag_mismatches"] == 0, same["verdict"]
+    r = _sil_against(gens["wide"], model)
+    cd = r["command_difference"]
+    assert r["outside_envelope_steps"] == 0 and cd["outside_envelope_steps_python"] > 100, cd
+    assert cd["envelope_flag_mismatches"] == cd["outside_envelope_steps_python"]
+    # the rates cross a bound on the way out: the first steps past it are within float32 rounding of it
+    assert 100 < cd["envelope_flag_mismatches_off_bound"] < cd["envelope_flag_mismatches"]
+    assert cd["safe_output_mismatches"] == 0 and r["exit_status"] == 1
+    assert r["verdict"]["failed"] == [f"{cd['envelope_flag_mismatches_off_bound']} steps where only one of C and Python "
+                                      "flagged the state outside the envelope, away from its bounds"]
+
+
+def test_sil_fails_when_only_the_design_gives_the_safe_output(gens, tmp_path):
+    """The C of the wide box under the safe policy (it never flags, so never gives the safe output)
+    against the narrow box's design under the same policy: the design gives the safe output on the
+    steps it flags, and the SIL verdict names those steps."""
+    model = Path(json.loads((Path(gens["fly"]) / "manifest.json").read_text())["model_dir"])
+    wide_model = Path(json.loads((Path(gens["wide"]) / "manifest.json").read_text())["model_dir"])
+    wide_safe = tmp_path / "gen-wide-safe"
+    export.export(wide_model, wide_safe, measure=False, outside="safe")
+    r = _sil_against(wide_safe, model)
+    cd = r["command_difference"]
+    n = cd["outside_envelope_steps_python"]
+    assert n > 100 and r["outside_envelope_steps"] == 0 and cd["safe_output_mismatches"] == n, cd
+    assert r["exit_status"] == 1
+    assert f"{n} steps where only one of C and Python gave the safe output" in r["verdict"]["failed"], r["verdict"]

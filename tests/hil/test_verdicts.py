@@ -193,3 +193,146 @@ def test_sil_off_its_design_exit_1(exact, tmp_path):
     r = hil_run.run(spec, progress_print=False)
     assert r["exit_status"] == 1 and r["verdict"]["holds"] is False
     assert any("per-step w" in f for f in r["verdict"]["failed"]), r["verdict"]
+
+
+# -- SIL against the Python design, row by row (command_difference, sil_verdict) --------------------
+
+def _box(lo=-1.0, hi=1.0):
+    """A paper-mode envelope: every checked input of both nets in [lo, hi] (the a-net's psi unchecked)."""
+    from tiltctl.learning.envelope import Envelope, input_names
+    nets = {w: {"inputs": input_names(w, "paper"), "lo": [lo] * n, "hi": [hi] * n, "checked": checked}
+            for w, n, checked in (("a", 6, [True, True, False, True, True, True]), ("G", 3, [True] * 3))}
+    return Envelope({"version": 1, "input_mode": "paper", "nets": nets})
+
+
+class _Design:
+    """A Python 'design' that answers chosen commands and statuses, step by step in order."""
+
+    def __init__(self, u, status, envelope=None, stateful=False):
+        from types import SimpleNamespace
+        self.u, self.status, self.stateful = u, status, stateful
+        self.source = SimpleNamespace(envelope=envelope)
+        self.at, self.calls = 0, []
+
+    def reset(self, batch=1):
+        pass
+
+    def command(self, x, ref):
+        k, n = self.at, x.shape[0]
+        self.at += n
+        self.calls.append(n)
+        return self.u[k:k + n], self.status[k:k + n], None
+
+
+# step:            0  1  2  3   4  5  6   7
+PY_STATUS = [0, 2, 2, -4, -1, 1, 0, -4]
+C_STATUS = [0, 0, 0, 0, -1, 0, -4, 2]
+# phi: inside, on the hi bound (near), far out, far out, inside, inside, 1e-7 under lo (near), far out
+PHI = [0.0, 1.0, 1.5, 1.5, 0.2, 0.0, -1.0 + 1e-7, 1.7]
+
+
+def _sil_inputs():
+    from types import SimpleNamespace
+    n = len(PHI)
+    x = np.zeros((n, 12))
+    x[:, 3] = PHI
+    u = np.zeros((n, 8))
+    u[:, :4], u[:, 4:] = 600.0, 0.1
+    u[5, 0] = 0.5                                   # a slow rotor: its error is relative to 1 rad/s
+    w, beta = u[:, :4].astype(np.float32), u[:, 4:].astype(np.float32)
+    w[2, 0] = np.float32(600.3)                     # 5e-4 relative
+    w[5, 0] = np.float32(0.5025)                    # 0.0025 rad/s at 0.5 rad/s: 2.5e-3 against 1 rad/s
+    beta[4, 3] = np.float32(0.1 + 7e-4)
+    res = SimpleNamespace(steps=n, x_in=x[:, :6].astype(np.float32), x_dot_in=x[:, 6:].astype(np.float32),
+                          w=w, beta=beta, status=np.array(C_STATUS, np.int8))
+    return u, res
+
+
+@pytest.mark.parametrize("stateful", [False, True])
+def test_command_difference_counts_each_row(stateful):
+    """The status rows of SIL against the design, on chosen steps: every status mismatch, the steps
+    where only one side gave the safe output (a negative status), those where only one side flagged
+    the envelope, and of those the ones away from its bounds (Envelope.near_bound exempts float32
+    rounding at a bound); the largest w error relative to max(|w|, 1 rad/s), the largest beta error."""
+    from tiltctl.app.hil_run import command_difference
+    from tiltctl.vehicle.trajectory import maneuver
+    u, res = _sil_inputs()
+    design = _Design(u, np.array(PY_STATUS, np.int32), _box(), stateful=stateful)
+    cd = command_difference(design, maneuver(1), res)
+    assert design.calls == ([1] * 8 if stateful else [8])
+    assert cd["status_mismatches"] == 6                      # steps 1, 2, 3, 5, 6, 7
+    assert cd["safe_output_mismatches"] == 3                 # steps 3, 6, 7
+    assert cd["outside_envelope_steps_python"] == 4          # steps 1, 2, 3, 7
+    assert cd["envelope_flag_mismatches"] == 4               # steps 1, 2, 3, 6
+    assert cd["envelope_flag_mismatches_off_bound"] == 2     # steps 2, 3 (1 and 6 are at a bound)
+    assert cd["max_rel_w"] == pytest.approx(0.0025, rel=1e-4)
+    assert cd["max_abs_beta_rad"] == pytest.approx(7e-4, rel=1e-3)
+    bare = command_difference(_Design(u, np.array(PY_STATUS, np.int32)), maneuver(1), res)
+    assert bare["envelope_flag_mismatches_off_bound"] == bare["envelope_flag_mismatches"] == 4   # no box: no exemption
+
+
+def _sil_result(**cd):
+    base = {"max_rel_w": 0.0, "max_abs_beta_rad": 0.0, "envelope_flag_mismatches_off_bound": 0,
+            "safe_output_mismatches": 0}
+    return {"sil_vs_mil_tt_mae_rel": 0.0, "command_difference": {**base, **cd}}
+
+
+def test_sil_verdict_each_row_alone_and_its_limit_inclusive():
+    from tiltctl.app.hil_run import SIL_BETA_ABS_MAX, SIL_TT_MAE_REL_MAX, SIL_W_REL_MAX, sil_verdict
+    assert sil_verdict(_sil_result()) == []
+    at = _sil_result(max_rel_w=SIL_W_REL_MAX, max_abs_beta_rad=SIL_BETA_ABS_MAX)
+    at["sil_vs_mil_tt_mae_rel"] = SIL_TT_MAE_REL_MAX
+    assert sil_verdict(at) == []
+    up = lambda v: float(np.nextafter(v, np.inf))     # noqa: E731
+    tt = _sil_result()
+    tt["sil_vs_mil_tt_mae_rel"] = up(SIL_TT_MAE_REL_MAX)
+    nan = _sil_result()
+    nan["sil_vs_mil_tt_mae_rel"] = float("nan")       # a diverged MIL: not within the bound
+    rows = [(tt, "SIL TT-MAE differs from MIL by 1 % (limit 1 %)"),
+            (nan, "SIL TT-MAE differs from MIL by nan % (limit 1 %)"),
+            (_sil_result(max_rel_w=up(SIL_W_REL_MAX)), "per-step w differs by 0.001 relative (limit 0.001)"),
+            (_sil_result(max_rel_w=float("nan")), "per-step w differs by nan relative (limit 0.001)"),
+            (_sil_result(max_abs_beta_rad=up(SIL_BETA_ABS_MAX)), "per-step beta differs by 0.001 rad (limit 0.001)"),
+            (_sil_result(envelope_flag_mismatches_off_bound=1),
+             "1 steps where only one of C and Python flagged the state outside the envelope, away from its bounds"),
+            (_sil_result(safe_output_mismatches=3), "3 steps where only one of C and Python gave the safe output")]
+    for result, want in rows:
+        assert sil_verdict(result) == [want]
+    # the same counts from command_difference on the chosen steps above
+    from tiltctl.app.hil_run import command_difference
+    from tiltctl.vehicle.trajectory import maneuver
+    u, res = _sil_inputs()
+    res.w, res.beta = u[:, :4].astype(np.float32), u[:, 4:].astype(np.float32)
+    cd = command_difference(_Design(u, np.array(PY_STATUS, np.int32), _box()), maneuver(1), res)
+    assert sil_verdict({"sil_vs_mil_tt_mae_rel": 0.0, "command_difference": cd}) == [
+        "2 steps where only one of C and Python flagged the state outside the envelope, away from its bounds",
+        "3 steps where only one of C and Python gave the safe output"]
+
+
+def test_link_verdict_each_row_alone():
+    from tiltctl.app.hil_run import link_verdict
+    ok = {"bit_exact": True, "outside_envelope_match": True, "faults_match": True,
+          "realtime": {"deadline_misses": 2, "max_deadline_misses": 2, "period_ms": 1.0}}
+    assert link_verdict(ok) == [] and link_verdict({"bit_exact": None}) == []
+    first = {"step": 4, "field": "status", "a_hex": "0x00000000", "b_hex": "0x00000001"}
+    rows = [({"bit_exact": False, "mismatches": 3, "first_mismatch": first},
+             "not bit-exact vs SIL: 3 mismatches, first at step 4 field status (0x00000000 vs 0x00000001)"),
+            ({"outside_envelope_match": False, "outside_envelope_target": 5, "outside_envelope_steps": 6},
+             "the target counted 5 steps outside the envelope (TILT_STATUS), its replies 6"),
+            ({"faults_match": False, "fault_accounting": {"mismatched": ["resends", "target_repeats"]}},
+             "fault accounting does not match: rows resends, target_repeats"),
+            ({"realtime": {"deadline_misses": 3, "max_deadline_misses": 2, "period_ms": 1.0}},
+             "3 deadline misses at 1000 Hz (limit 2)")]
+    for bad, want in rows:
+        assert link_verdict({**ok, **bad}) == [want]
+    r = with_verdict_of({}, ["x"])
+    assert r["verdict"] == {"holds": False, "failed": ["x"]} and r["exit_status"] == 1
+    r = with_verdict_of({}, [])
+    assert r["verdict"] == {"holds": True, "failed": []} and r["exit_status"] == 0
+    r = with_verdict_of({}, [], applies=False)
+    assert r["verdict"] == {"holds": None, "failed": []} and r["exit_status"] == 0
+
+
+def with_verdict_of(result, failed, applies=True):
+    from tiltctl.app.hil_run import with_verdict
+    return with_verdict(result, failed, applies)
