@@ -283,3 +283,57 @@ def test_hil_reads_back_the_box_the_export_compiled(tmp_path):
     assert back.excursions(x) == env.excursions(x) != []
     export.export(None, tmp_path / "exact", exact=True)
     assert export_envelope(tmp_path / "exact") is None            # the exact model checks no box
+
+
+def _box(lo, hi, mode="paper"):
+    """An envelope whose every input of both nets is in [lo, hi] (the a-net's psi recorded, unchecked)."""
+    nets = {}
+    for w in ("a", "G"):
+        n = len(envelope.input_names(w, mode))
+        nets[w] = {"inputs": envelope.input_names(w, mode), "lo": [lo] * n, "hi": [hi] * n,
+                   "checked": [not (w == "a" and i in envelope.IGNORED["a"]) for i in range(n)]}
+    return envelope.Envelope({"version": 1, "input_mode": mode, "nets": nets})
+
+
+@pytest.mark.parametrize("lo, hi", [(-0.25, 0.5), (-3.0, 4.0)])
+def test_near_bound_is_within_rel_of_a_bound_scaled_by_max_of_bound_and_one(lo, hi):
+    """near_bound: a checked input within rel x max(|bound|, 1) of its lo or its hi, on either side of
+    it (inside or out); farther on either side, not near; an unchecked input (the a-net's psi) never."""
+    env = _box(lo, hi)
+    rel = 2.0 ** -21
+    phi = 3                                        # the state index of phi: an input of both nets
+    cases = []
+    for b in (env.bounds32["G"][0][0], env.bounds32["G"][1][0]):
+        tol = rel * max(abs(b), 1.0)
+        for d, near in ((0.0, True), (0.999 * tol, True), (-0.999 * tol, True), (1.001 * tol, False),
+                        (-1.001 * tol, False), (0.2, False), (-0.2, False)):
+            cases.append((b + d, near))
+    x = np.zeros((len(cases) + 2, 12))
+    x[:len(cases), phi] = [v for v, _ in cases]
+    x[-2, 5] = env.bounds32["a"][1][2]             # psi exactly at its bound: unchecked in the a-net
+    want = np.array([n for _, n in cases])
+    assert np.array_equal(env.near_bound(x)[:-2], want), np.flatnonzero(env.near_bound(x)[:-2] != want)
+    a_only = _box(lo, hi)
+    a_only.checked["G"][:] = False                 # psi is checked in the G-net: leave the a-net alone
+    got = a_only.near_bound(x)
+    assert np.array_equal(got[:-2], want) and not got[-2] and not got[-1]
+    assert env.near_bound(x[-2:]).tolist() == [True, False]   # psi near as the G-net's input; the origin
+    # rel sets the distance: 0 is exactly on a bound, a large one takes in the origin
+    on = np.zeros((2, 12))
+    on[0, phi], on[1, phi] = env.bounds32["G"][1][0], np.nextafter(env.bounds32["G"][1][0], np.inf)
+    assert env.near_bound(on, rel=0.0).tolist() == [True, False]
+    assert not env.near_bound(np.zeros((1, 12)), rel=0.1).any() and env.near_bound(np.zeros((1, 12)), rel=10.0).all()
+
+
+def test_near_bound_of_a_rate_of_the_a_net_only():
+    """An input of one net only (the a-net's theta_dot): near its bound is near; the same distance on
+    an unchecked input is not; several states at once, one answer each."""
+    env = _box(-1.0, 1.0)
+    x = np.zeros((3, 12))
+    x[0, 10] = 1.0 + 2.0 ** -23                     # theta_dot just past hi
+    x[1, 10] = -1.0 - 2.0 ** -20                    # twice the tolerance past lo
+    x[2, 5] = 1.0                                    # psi: checked in the G-net, so near
+    assert env.near_bound(x).tolist() == [True, False, True]
+    env.checked["G"][:] = False
+    assert env.near_bound(x).tolist() == [True, False, False]
+    assert env.near_bound(x[0]).shape == (1,)
