@@ -184,3 +184,26 @@ def sys_path_codegen():
     import sys
     from pathlib import Path
     sys.path.insert(0, str(Path(__file__).resolve().parent / "codegen"))
+
+
+def test_summarize_counts_and_the_verdict_list():
+    """summarize on chosen rows: the divergences, the median and p95 TT-MAE, the ratio to the exact SMC
+    over the flights neither diverged on, the flights diverged where the exact SMC did not (the
+    verdict), and the share of steps outside the envelope (None when a row has no count)."""
+    def rows(tt, div, out=None, steps=100):
+        return [{"tt_mae": t, "diverged": d, "steps": steps,
+                 "outside_envelope_steps": None if out is None else o} for t, d, o in zip(tt, div, out or [0] * len(tt))]
+    ref = rows([1.0, 2.0, 4.0, 8.0, 1.0], [False, False, True, False, False])
+    pdp = rows([2.0, 3.0, 4.0, 5.0, 9.0], [False, True, True, False, True], out=[0, 10, 0, 30, 1])
+    s = evaluate.summarize(pdp, ref)
+    assert s["n"] == 5 and s["diverged"] == 3 and s["diverged_flights"] == [1, 2, 4]
+    assert s["diverged_where_smc_did_not"] == [1, 4]                # flight 2: the exact SMC diverged too
+    assert s["median_ratio_to_smc"] == np.median([2.0 / 1.0, 5.0 / 8.0])
+    assert s["median_tt_mae"] == 4.0 and s["p95_tt_mae"] == np.percentile([2, 3, 4, 5, 9], 95)
+    assert s["outside_envelope_fraction"] == 41 / 500 and s["flights_outside_envelope"] == 3
+    assert s["median_outside_envelope_fraction"] == 0.01
+    exact = evaluate.summarize(ref)
+    assert exact["outside_envelope_fraction"] is None and "diverged_where_smc_did_not" not in exact
+    all_div = evaluate.summarize(rows([1.0], [True]), rows([1.0], [True]))
+    assert all_div["median_ratio_to_smc"] is None and all_div["diverged_where_smc_did_not"] == []
+    assert evaluate.outside_steps({"2": 3, "-4": 5, "0": 100, "1": 7, "-1": 2}) == 8

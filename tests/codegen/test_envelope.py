@@ -337,3 +337,33 @@ def test_near_bound_of_a_rate_of_the_a_net_only():
     env.checked["G"][:] = False
     assert env.near_bound(x).tolist() == [True, False, False]
     assert env.near_bound(x[0]).shape == (1,)
+
+
+def test_outside_flags_a_checked_input_past_either_bound_and_a_non_finite_state():
+    """outside / outside_inputs on chosen states: the box is closed (on a bound is inside, the next
+    float32 past it outside) on either side, only checked inputs count (the a-net's psi), a NaN or an
+    infinity is outside; bounds32 rounds lo down and hi up to float32."""
+    env = _box(-0.3, 0.7)
+    lo, hi = env.bounds32["G"][0][0], env.bounds32["G"][1][0]
+    assert lo <= -0.3 and hi >= 0.7 and np.float32(lo) == lo and np.float32(hi) == hi
+    # the float32 next to each bound, outward: the largest not above lo, the smallest not below hi
+    assert float(np.nextafter(np.float32(lo), np.float32(1))) > -0.3 and float(np.nextafter(np.float32(hi), np.float32(-1))) < 0.7
+    assert _box(-0.25, 0.5).bounds32["G"] == ([-0.25] * 3, [0.5] * 3)       # float32 already: kept
+    x = np.zeros((9, 12))
+    x[1, 3], x[2, 3] = lo, hi                                       # phi on its bounds: inside
+    x[3, 3] = float(np.nextafter(np.float32(lo), np.float32(-1)))   # one float32 under lo
+    x[4, 3] = float(np.nextafter(np.float32(hi), np.float32(1)))    # one over hi
+    x[5, 10] = 2.0                                                   # theta_dot: an a-net input only
+    x[6, 3] = np.nan
+    x[7, 9] = -np.inf
+    psi_only = _box(-0.3, 0.7)
+    psi_only.checked["G"][:] = False
+    x[8, 5] = 5.0                                                    # psi: unchecked for the a-net
+    assert env.outside(x).tolist() == [False, False, False, True, True, True, True, True, True]
+    assert psi_only.outside(x).tolist() == [False, False, False, True, True, True, True, True, False]
+    o = env.outside_inputs(x)
+    assert o["a"].shape == (9, 6) and o["G"].shape == (9, 3)
+    assert o["G"][3].tolist() == [True, False, False] and o["a"][3].tolist() == [True] + [False] * 5
+    assert o["a"][5].tolist() == [False] * 4 + [True, False] and not o["G"][5].any()
+    assert o["G"][8].tolist() == [False, False, True] and not o["a"][8].any()
+    assert env.outside(x[4]).tolist() == [True]                     # one state: a batch of one

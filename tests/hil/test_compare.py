@@ -78,3 +78,25 @@ def test_compare_step_sees_a_status_only_difference():
     b2 = beta.copy()
     b2[3] = -b2[3]
     assert compare_step(4, (w, beta, 5), (w, b2, 6))["field"] == "beta3"   # the first field in order
+
+
+def test_envelope_counts_against_the_targets_own_count():
+    """The steps flagged outside (flying on: 2, the safe output: -4; no other status), their fraction,
+    and the target's TILT_STATUS count less the one before the run; no target count: no match."""
+    from types import SimpleNamespace
+    from hil.compare import envelope_counts
+    status = np.array([0, 2, -4, 1, -1, 2, 3, -3, 2, 0], np.int8)
+    sil = envelope_counts(SimpleNamespace(status=status))
+    assert sil == {"outside_envelope_steps": 4, "outside_envelope_fraction": 0.4, "outside_envelope_target": None,
+                   "outside_envelope_match": None}
+    run = SimpleNamespace(status=status, link_status={"outside_envelope": 11},
+                          recoveries={"target_before": {"outside_envelope": 7}})
+    assert envelope_counts(run)["outside_envelope_target"] == 4 and envelope_counts(run)["outside_envelope_match"] is True
+    run.recoveries = {"target_before": {"outside_envelope": 6}}
+    assert envelope_counts(run)["outside_envelope_match"] is False
+    run.recoveries = {}                                   # no count before the run: counted from 0
+    assert (envelope_counts(run)["outside_envelope_target"], envelope_counts(run)["outside_envelope_match"]) == (11, False)
+    run.link_status = {"outside_envelope": 4}
+    assert envelope_counts(run)["outside_envelope_match"] is True
+    empty = envelope_counts(SimpleNamespace(status=np.zeros(0, np.int8)))
+    assert empty["outside_envelope_steps"] == 0 and empty["outside_envelope_fraction"] == 0.0

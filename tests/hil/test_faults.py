@@ -335,3 +335,16 @@ def test_an_unrecovered_fault_or_a_missing_status_fails():
     res.extra["status_before"] = {"bad_crc": 0}
     res.link_status = {k: v - 1000 - 10 * i for i, (k, v) in enumerate(res.link_status.items())}
     assert reconcile(_INJ, res)["match"] is True
+
+
+def test_resend_counts_of_the_injector():
+    """What the injector counts from its own records: every write after a step's first is a resend;
+    a step hit by a fault that needs a resend owes one, the others are spurious; a step so hit and
+    never resent is unrecovered (duplicate and garbage need no resend)."""
+    from hil.faults import FaultyTransport
+    hit = {1: ("h2t", "drop"), 2: ("t2h", "delay"), 3: ("h2t", "duplicate"), 4: ("t2h", "bitflip"),
+           5: ("h2t", "garbage")}
+    writes = {0: 1, 1: 2, 2: 4, 3: 2, 4: 1, 5: 1, 6: 3}
+    assert FaultyTransport._resend_counts(hit, writes) == {"resends_seen": 1 + 3 + 1 + 2, "spurious": 0 + 2 + 1 + 2,
+                                                           "unrecovered": 1}
+    assert FaultyTransport._resend_counts({}, {0: 1}) == {"resends_seen": 0, "spurious": 0, "unrecovered": 0}
