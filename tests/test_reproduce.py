@@ -10,10 +10,13 @@ from tiltctl.app import report
 from tiltctl.app.hil_run import SIL_BETA_ABS_MAX, SIL_TT_MAE_REL_MAX, SIL_W_REL_MAX
 from tiltctl.app.reproduce import STAGE_NAMES
 from tiltctl.app.report import reached
+from tiltctl.app.reproduce_beyond import sample_flights
+from tiltctl.learning import dataset
+from tiltctl.learning.modeldir import read_meta
 
 SECTIONS = ("Model in the loop", "Data set", "Plant dynamics predictors", "Neural SMC", "The negative result",
             "Training from flight logs", "Beyond the paper's trajectories", "Robustness envelope",
-            "Divergence rate against training samples", "The learned model as a simulator",
+            "Divergence rate against the data set's size", "The learned model as a simulator",
             "Generated C in the loop", "Where the time goes")
 
 
@@ -120,8 +123,18 @@ def test_the_issue_12_sections_and_the_schedule(quick_run):
     for g in (c["grid"] for c in rob.values()):
         assert [c["runs"] for c in g["cells"]] == [1] * 4 and g["paper_cells"] == [0]
     pts = results["samples"]["points"]
-    assert [p["samples"] for p in pts] == [120, 240, 400]                 # quick: 3, 6, 10 flights of 4 s at 10 Hz
+    assert [p["data_set"]["flights"] for p in pts] == sample_flights(True) == [3, 6, 10]
     assert all(set(p["models"]) == {"MLP PDP", "LSTM PDP"} for p in pts)
+    for p in pts:                     # the data set's own counts, and what the training used (issue 24)
+        f = p["data_set"]["flights"]
+        ds = dataset.load(out / p["data_set"]["folder"])
+        assert p["data_set"]["samples"] == {s: len(v["t"]) for s, v in ds.splits.items()}
+        assert p["data_set"]["total"] == len(ds.arrays["t"])
+        for name, arch in (("MLP PDP", "mlp"), ("LSTM PDP", "lstm")):
+            model = out / "models" / (f"pdp-{arch}-envelope" if f == 10 else f"pdp-{arch}-envelope-{f}")
+            used = read_meta(model, "pdp")["metrics"]["n_samples"]["train"]
+            assert p["trained_on"][name] == used == len(range(0, p["data_set"]["samples"]["train"], 2))
+    assert all(c["ok"] for c in results["samples"]["checks"])
     meta = results["_meta"]
     assert meta["workers"] >= 1 and meta["cpu_s"] > 0
     assert 0 < meta["idle_estimate_s"]["2"] <= meta["idle_estimate_s"]["1"]
@@ -130,6 +143,9 @@ def test_the_issue_12_sections_and_the_schedule(quick_run):
     report_md = (out / "report.md").read_text()
     assert "## Robustness envelope" in report_md and "robustness_map.png" in report_md
     assert "samples_curve.png" in report_md and "the paper's budget" in report_md
+    ds = pts[-1]["data_set"]
+    split = " / ".join(f"{ds['samples'][s]:,}" for s in ("train", "validation", "test"))
+    assert f"| 10 flights: {ds['total']:,} | {split} | {pts[-1]['trained_on']['LSTM PDP']:,} |" in report_md
 
 
 def test_the_old_defaults_fly_beside_the_new(quick_run):

@@ -130,10 +130,11 @@ def latency_figure(latency_s, miss, period_s: float, path, title: str = "", harn
 
 
 def samples_figure(points: list[dict], path, budget: int = 10_000) -> Path:
-    """Divergence rate (random envelope trajectories, nominal and challenged) against the number of
-    training samples of the envelope design, per PDP, with the exact SMC's and the paper's budget."""
+    """Divergence rate (random envelope trajectories, nominal and challenged) against the size of the
+    envelope design's data set (its samples in all splits, as the paper's budget counts them), per PDP,
+    with the exact SMC's and the paper's budget."""
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(10, 3.8))
-    xs = [p["samples"] for p in points]
+    xs = [p["data_set"]["total"] for p in points]
     for name in points[0]["models"]:
         ax.plot(xs, [100 * p["models"][name]["rate"] for p in points], "o-", label=name)
         tt = [p["models"][name]["median_tt_mae"].get("challenged") for p in points]
@@ -143,7 +144,7 @@ def samples_figure(points: list[dict], path, budget: int = 10_000) -> Path:
         a.axvline(budget, color="r", ls=":", lw=1.2, label=f"paper's budget ({budget:,} samples)")
         a.set_xscale("log")
         a.set_xlim(min(xs) / 1.3, max(max(xs), budget) * 1.3)
-        a.set_xlabel("training samples (envelope design, 200 per flight)")
+        a.set_xlabel("samples in the data set (all splits; training uses every other training sample)")
         a.grid(alpha=0.3)
     ax.set_ylabel("flights diverged (%)")
     ax2.set_ylabel("median TT-MAE, challenged (incl. diverged)")

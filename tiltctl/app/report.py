@@ -231,7 +231,9 @@ def render_envelope(d: dict) -> tuple[str, str]:
           "defaults'). Old: the paper's data set (`collect --design paper`), the state as the nets' input "
           "(`train pdp --inputs paper`: psi raw), the paper's allocation; new: the envelope data design "
           f"(`tiltctl collect`'s default: {d['design']['flights']} flights x {d['design']['duration']:g} s, every "
-          f"other one challenged, split by flight, {d['samples_per_split']}), psi through sin and cos "
+          f"other one challenged, split by flight: "
+          + " / ".join(f"{n:,} {split}" for split, n in d["samples_per_split"].items())
+          + " samples), psi through sin and cos "
           "(`--inputs wrap`, the default), the slew-aware allocation. Parameters: new MLP "
           f"{tr['mlp']['params']}, LSTM {tr['lstm']['params']}"
           + (f"; old MLP {old['mlp']['params']}, LSTM {old['lstm']['params']}" if old else "")
@@ -280,23 +282,45 @@ def _edge(g: dict, m: float) -> str:
     return f"model error {m:g}: " + ("none" if not ok else ", ".join(f"{v:g}" for v in ok) + " deg/s")
 
 
+def _sample_row(p: dict, budget: int) -> list:
+    """A point's samples as its data set and its training hold them (sample_counts in
+    reproduce_beyond.py); a results.json from before they were recorded gives flights x duration / log
+    interval over all splits instead, marked so."""
+    if "data_set" not in p:
+        return [f"{p['samples']:,} (flights x duration / log interval, all splits)", "not recorded", "not recorded"]
+    ds, used = p["data_set"], sorted(set(p["trained_on"].values()))
+    total = f"{ds['flights']} flights: {ds['total']:,}" + (" (the paper's budget)" if ds["total"] == budget else "")
+    split = " / ".join(f"{ds['samples'][s]:,}" for s in ("train", "validation", "test"))
+    trained = (f"{used[0]:,}" if len(used) == 1 else
+               ", ".join(f"{name} {n:,}" for name, n in p["trained_on"].items()))
+    return [total, split, trained]
+
+
 def render_samples(d: dict) -> tuple[str, str]:
     pts = d["points"]
     names = list(pts[0]["models"])
-    rows = [[f"{p['samples']:,}" + (" (the paper's budget)" if p["samples"] == d["budget"] else ""),
+    rows = [[*_sample_row(p, d["budget"]),
              *[f"{p['models'][n]['diverged']} / {p['models'][n]['flights']}" for n in names],
              *[p["models"][n]["median_tt_mae"].get("challenged") for n in names],
              f"{p['smc_diverged']} / {p['smc_flights']}"] for p in pts]
+    old = ("\n\n**This results.json predates the per-split counts:** its first column is flights x duration / "
+           "log interval over all three splits, not the samples trained on; run `tiltctl reproduce` again for the "
+           "data sets' own counts." if any("data_set" not in p for p in pts) else "")
     p0 = pts[0]
     md = ("The envelope data design (`tiltctl collect`: random envelope trajectories of 20 s at 10 Hz, every other "
-          "one challenged) with fewer flights, a PDP pair trained on each, flown by `tiltctl evaluate` on "
-          f"{p0['n']} random envelope trajectories ({p0['duration_s']:g} s, nominal and challenged plant; other "
-          "draws than the training flights'). The largest point is the default design and its models are the "
-          f"envelope section's; the paper's budget, {d['budget']:,} samples, is marked in the figure.\n\n"
-          + table(["training samples", *[f"{n} diverged" for n in names],
+          "one challenged, whole flights to the splits) with fewer flights, a PDP pair trained on each, flown by "
+          f"`tiltctl evaluate` on {p0['n']} random envelope trajectories ({p0['duration_s']:g} s, nominal and "
+          "challenged plant; other draws than the training flights'). The largest point is the default design "
+          "and its models are the envelope section's; the paper's budget, "
+          f"{d['budget']:,} samples in its data set (all splits), is marked in the figure. *data set*: the samples "
+          "each point's data set holds, and per split (train / validation / test, counted from its arrays); "
+          "*trained on*: the training samples the PDPs' training used (every other one of the training split, "
+          "\"half the data points\"; model.json of each PDP)." + old + "\n\n"
+          + table(["data set (all splits)", "train / validation / test", "trained on",
+                   *[f"{n} diverged" for n in names],
                    *[f"{n} median TT-MAE (challenged)" for n in names], "exact SMC diverged"], rows)
           + f"\n\n![divergence rate vs samples]({d['figure']})\n")
-    return "Divergence rate against training samples", md
+    return "Divergence rate against the data set's size", md
 
 
 LEVELS = {"sil": "SIL (in-process)", "host": "PIL-host (pty)", "m4f": "PIL-M4F (QEMU mps2-an386)",

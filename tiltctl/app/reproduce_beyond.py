@@ -1,6 +1,6 @@
 """reproduce's stages beyond the paper (issue 12): the envelope data design and its PDPs on random
 envelope trajectories, the robustness envelope (a grid over wind, servo rate and model error), and
-the divergence rate against the number of training samples. Parts and merges as in reproduce.py."""
+the divergence rate against the size of the data set. Parts and merges as in reproduce.py."""
 from __future__ import annotations
 
 from tiltctl.app import plots
@@ -141,11 +141,12 @@ def merge_robustness(ctx: Context, parts: dict) -> dict:
             "checks": checks}
 
 
-# --- divergence rate against training samples (issue 12 part 2) -----------------------------------
+# --- divergence rate against the data set's size (issue 12 part 2, issue 24 part 5) ---------------
 def sample_flights(quick: bool) -> list[int]:
-    """Flights of the envelope design per point (x 200 samples each; the last is the default 50 =
-    10,000 samples, the paper's budget, whose models are the envelope stage's)."""
-    return [3, 6, 10] if quick else [3, 12, 50]         # 600, 2,400, 10,000 samples
+    """Flights of the envelope design per point; the last is the default design's, whose data set and
+    models are the envelope stage's (what each point's data set and training hold is read back from the
+    run's folder: sample_counts)."""
+    return [3, 6, 10] if quick else [3, 12, 50]
 
 
 def _sample_models(ctx: Context, flights: int) -> dict:
@@ -153,6 +154,30 @@ def _sample_models(ctx: Context, flights: int) -> dict:
     if flights == full:
         return {"MLP PDP": "pdp-mlp-envelope", "LSTM PDP": "pdp-lstm-envelope"}
     return {"MLP PDP": f"pdp-mlp-envelope-{flights}", "LSTM PDP": f"pdp-lstm-envelope-{flights}"}
+
+
+def _sample_data(ctx: Context, flights: int) -> str:
+    """The data set folder of a point (the largest point's is the envelope stage's)."""
+    return "data-envelope" if flights == sample_flights(ctx.quick)[-1] else f"data-envelope-{flights}"
+
+
+def sample_counts(ctx: Context, flights: int) -> dict:
+    """The samples behind one point, read from what the run wrote: the data set's own count per split
+    (its arrays, split by flight as `collect` recorded) and, per PDP, the training samples its training
+    used (model.json metrics.n_samples: every other one of the training split) and whether it was
+    trained on this very data set (the data set's content hash in model.json)."""
+    from tiltctl.learning import dataset, modeldir
+    name = _sample_data(ctx, flights)
+    ds = dataset.load(ctx.out / name)
+    split = {s: int(len(v["t"])) for s, v in ds.splits.items()}
+    used, same = {}, {}
+    for label, model in _sample_models(ctx, flights).items():
+        meta = modeldir.read_meta(ctx.out / "models" / model, "pdp")
+        used[label] = int(meta["metrics"]["n_samples"]["train"])
+        same[label] = meta["dataset"]["meta"].get("content_sha256") == ds.meta["content_sha256"]
+    return {"data_set": {"folder": name, "flights": len(ds.meta["usage"]), "samples": split,
+                         "total": int(len(ds.arrays["t"]))},
+            "trained_on": used, "trained_on_this_data_set": same}
 
 
 def part_samples_eval(ctx: Context, flights: int) -> dict:
@@ -167,15 +192,18 @@ def part_samples_eval(ctx: Context, flights: int) -> dict:
         rows[name] = {"diverged": div, "flights": n, "rate": div / n,
                       "median_tt_mae": {p: ev["results"][p][name]["summary"]["median_tt_mae"] for p in ev["results"]}}
     smc = {p: ev["results"][p][evaluate.EXACT]["summary"] for p in ev["results"]}
-    return {"models": rows, "samples": flights * int(round(_design(ctx, flights).duration / _design(ctx).log_dt)),
-            "n": cfg.n, "duration_s": cfg.duration,
+    return {"models": rows, **sample_counts(ctx, flights), "n": cfg.n, "duration_s": cfg.duration,
             "smc_diverged": sum(s["diverged"] for s in smc.values()), "smc_flights": sum(s["n"] for s in smc.values())}
 
 
 def merge_samples(ctx: Context, parts: dict) -> dict:
-    points = sorted((p for k, p in parts.items() if k.startswith("eval-")), key=lambda p: p["samples"])
+    points = sorted((p for k, p in parts.items() if k.startswith("eval-")), key=lambda p: p["data_set"]["total"])
     fig = plots.samples_figure(points, ctx.out / "samples_curve.png", budget=10_000)
-    return {"points": points, "figure": fig.name, "budget": 10_000, "checks": []}
+    other = [f"{p['data_set']['folder']}: {name}" for p in points
+             for name, same in p["trained_on_this_data_set"].items() if not same]
+    checks = [check("every point's PDPs were trained on that point's data set (its content hash in model.json)",
+                    not other, ", ".join(other) or "all were")]
+    return {"points": points, "figure": fig.name, "budget": 10_000, "checks": checks}
 
 
 def stages(quick: bool) -> list:

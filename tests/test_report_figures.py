@@ -1,0 +1,96 @@
+"""The report's figures held to the data they describe (issue 24 part 5): the samples of the
+divergence-against-size curve as the run's data sets and model directories hold them. Small: one
+data set of three 4 s flights, a few epochs; no reproduce run."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from tiltctl.app import report, reproduce_beyond
+from tiltctl.app.reproduce_context import Context
+from tiltctl.learning import dataset
+from tiltctl.learning.modeldir import MODEL_JSON
+
+FLIGHTS = 3          # quick mode's smallest point (reproduce_beyond.sample_flights(True)[0])
+
+
+@pytest.fixture(scope="module")
+def point_dir(tmp_path_factory):
+    """The folder of a --quick run's smallest samples point: its data set and its two PDPs."""
+    out = tmp_path_factory.mktemp("samples")
+    ctx = Context(out, quick=True, progress=False)
+    assert FLIGHTS in reproduce_beyond.sample_flights(True)[:-1]
+    reproduce_beyond.part_envelope_data(ctx, flights=FLIGHTS, name=f"data-envelope-{FLIGHTS}")
+    for arch in ("mlp", "lstm"):
+        reproduce_beyond.part_envelope_train(ctx, arch, data=f"data-envelope-{FLIGHTS}",
+                                             model=f"pdp-{arch}-envelope-{FLIGHTS}")
+    return out
+
+
+def _fake_evaluate(cfg, progress=False):
+    """evaluate.evaluate's result shape, without flying (the samples' figures do not depend on it)."""
+    from tiltctl.app import evaluate
+    summary = {"diverged": 1, "n": cfg.n, "median_tt_mae": 0.01}
+    names = [evaluate.EXACT, *(name for name, _ in cfg.models)]
+    return {"results": {plant: {name: {"summary": dict(summary)} for name in names}
+                        for plant in ("nominal", "challenged")}}
+
+
+@pytest.fixture
+def point(point_dir, monkeypatch):
+    from tiltctl.app import evaluate
+    monkeypatch.setattr(evaluate, "evaluate", _fake_evaluate)
+    return reproduce_beyond.part_samples_eval(Context(point_dir, quick=True, progress=False), FLIGHTS)
+
+
+def test_a_samples_point_counts_its_data_set_and_what_training_used(point_dir, point):
+    """Each split's samples are the data set's own (its arrays), and the samples trained on the
+    model directory's (every other training sample), not flights x duration / log interval."""
+    ds = dataset.load(point_dir / f"data-envelope-{FLIGHTS}")
+    counted = {s: len(v["t"]) for s, v in ds.splits.items()}
+    assert point["data_set"]["samples"] == counted
+    assert point["data_set"]["total"] == len(ds.arrays["t"]) == sum(counted.values())
+    assert point["data_set"]["flights"] == FLIGHTS
+    half = len(range(0, counted["train"], 2))               # training keeps every other training sample
+    assert point["trained_on"] == {"MLP PDP": half, "LSTM PDP": half}
+    assert half < counted["train"] < point["data_set"]["total"]     # what the old figure conflated
+    assert point["trained_on_this_data_set"] == {"MLP PDP": True, "LSTM PDP": True}
+
+
+def test_a_model_trained_on_other_data_is_flagged(point_dir, tmp_path):
+    """A PDP whose model.json names another data set (content hash) is not counted as this point's."""
+    import shutil
+    out = tmp_path / "run"
+    shutil.copytree(point_dir, out)
+    meta_file = out / "models" / f"pdp-lstm-envelope-{FLIGHTS}" / MODEL_JSON
+    meta = json.loads(meta_file.read_text())
+    meta["dataset"]["meta"]["content_sha256"] = "0" * 64
+    meta_file.write_text(json.dumps(meta))
+    got = reproduce_beyond.sample_counts(Context(out, quick=True, progress=False), FLIGHTS)
+    assert got["trained_on_this_data_set"] == {"MLP PDP": True, "LSTM PDP": False}
+
+
+def _samples_results(points: list) -> dict:
+    return {"points": points, "figure": "samples_curve.png", "budget": 10_000}
+
+
+def test_the_samples_table_shows_the_data_sets_counts(point):
+    _, md = report.render_samples(_samples_results([point]))
+    ds = point["data_set"]
+    s = ds["samples"]
+    row = (f"| {FLIGHTS} flights: {ds['total']:,} | {s['train']:,} / {s['validation']:,} / {s['test']:,} "
+           f"| {point['trained_on']['MLP PDP']:,} |")
+    assert row in md, md
+    assert "| data set (all splits) | train / validation / test | trained on |" in md
+    assert "training samples |" not in md
+
+
+def test_an_old_results_json_renders_its_samples_figure_marked(point):
+    """A results.json from before the counts were recorded still renders, its figure named for what
+    it was (flights x duration / log interval, all splits) and a note to re-run."""
+    old = {k: v for k, v in point.items() if k not in ("data_set", "trained_on", "trained_on_this_data_set")}
+    old["samples"] = 120
+    _, md = report.render_samples(_samples_results([old]))
+    assert "| 120 (flights x duration / log interval, all splits) | not recorded | not recorded |" in md
+    assert "predates the per-split counts" in md
