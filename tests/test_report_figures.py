@@ -1,6 +1,7 @@
 """The report's figures held to the data they describe (issue 24 part 5): the samples of the
-divergence-against-size curve as the run's data sets and model directories hold them. Small: one
-data set of three 4 s flights, a few epochs; no reproduce run."""
+divergence-against-size curve as the run's data sets and model directories hold them, and the
+step's share of the control period led by the cycle estimate. Small: one data set of three 4 s
+flights, a few epochs; no reproduce run."""
 from __future__ import annotations
 
 import json
@@ -94,3 +95,48 @@ def test_an_old_results_json_renders_its_samples_figure_marked(point):
     _, md = report.render_samples(_samples_results([old]))
     assert "| 120 (flights x duration / log interval, all splits) | not recorded | not recorded |" in md
     assert "predates the per-split counts" in md
+
+
+# --- the step's share of the control period -------------------------------------------------------
+def _codegen(profile: dict | None) -> dict:
+    budget = {"budget_file": "hil/budgets/m4f.json", "checks": [], "clock_hz": 168e6, "loop_hz": 1000,
+              "cycles_per_period": 168000, "step_instructions_median": 14952.0, "step_instructions_max": 15100,
+              "step_median_period_fraction_at_1_cpi": 14952 / 168000,
+              "step_max_period_fraction_at_1_cpi": 15100 / 168000}
+    d = {"runs": {}, "budget": budget, "duration_s": 2.0, "budget_figure": "m4f_step_instructions.png"}
+    if profile is not None:
+        d.update(profile=profile, profile_figure="m4f_step_profile.png", budget_profile="LSTM PDP")
+    return d
+
+
+def _profile(cycles: float, total: int) -> dict:
+    return {"parts": {"controller glue": total}, "total": total, "step_cycles_estimate": cycles,
+            "steps_profiled": 20}
+
+
+def test_the_step_leads_with_the_cycle_estimates_share():
+    """37,511 estimated cycles of a 168,000-cycle period is 22.3 %: that leads; the exact
+    instructions (8.9 % at 1 instruction per cycle) follow as the secondary figure."""
+    d = _codegen({"LSTM PDP": _profile(37511.0, 14950), "MLP PDP": _profile(20000.0, 9000)})
+    _, md = report.render_codegen_hil(d)
+    lead = "about 37,511 cycles, **22.3 % of a 1 kHz period at 168 MHz (168,000 cycles)**"
+    exact = "median 14952 instructions per step over the nominal PIL-M4F flight, max 15100 (8.9 % and 9.0 %"
+    assert lead in md and exact in md, md
+    assert md.index(lead) < md.index(exact)
+    assert "| cycle estimate's share of the period (168,000 cycles) | 22.3 % | 11.9 % |" in md
+
+
+def test_the_cycle_share_follows_the_clock_and_the_estimate():
+    """The share is computed from the figures beside it: another clock, another estimate, another share."""
+    d = _codegen({"LSTM PDP": _profile(54000.0, 14950)})
+    d["budget"]["clock_hz"] = 216e6
+    _, md = report.render_codegen_hil(d)
+    assert "about 54,000 cycles, **25.0 % of a 1 kHz period at 216 MHz (216,000 cycles)**" in md, md
+    assert "(6.9 % and 7.0 % of the period at 1 instruction per cycle" in md
+
+
+def test_without_a_profile_the_report_says_there_is_no_cycle_estimate():
+    """An older results.json (no profile of the budget's controller) still renders, and says so."""
+    _, md = report.render_codegen_hil(_codegen(None))
+    assert "No cycle estimate of this controller in this run's results (no profile)" in md
+    assert "median 14952 instructions per step" in md and "cycles, **" not in md

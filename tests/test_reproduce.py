@@ -90,8 +90,10 @@ def test_the_report_shows_this_runs_figures(quick_run):
     old = report.render(results)
     assert old == (out / "report.md").read_text()
     cg = results["codegen_hil"]
-    before = {"median": f"Median {cg['budget']['step_instructions_median']:.0f} instructions",
-              "clock": f"period at {cg['budget']['clock_hz'] / 1e6:g} MHz and 1 instruction"}   # not a part's name
+    lstm_cycles = cg["profile"]["LSTM PDP"]["step_cycles_estimate"]
+    before = {"median": f"median {cg['budget']['step_instructions_median']:.0f} instructions per step",
+              "clock": f"period at {cg['budget']['clock_hz'] / 1e6:g} MHz (",               # not a part's name
+              "cycles": f"about {lstm_cycles:,.0f} cycles, **"}
     assert all(v in old for v in before.values())
     results["mil"]["nominal"][0]["tt_mae"] = 0.987654321
     results["data"]["samples_per_maneuver"]["1"] = 1234
@@ -100,12 +102,15 @@ def test_the_report_shows_this_runs_figures(quick_run):
     results["flight_logs"]["formats"]["ulg"]["flights"]["baseline"]["tt_mae"] = 0.0777777
     cg["budget"]["step_instructions_median"] = 12345
     cg["budget"]["clock_hz"] = 216e6
+    cg["profile"]["LSTM PDP"]["step_cycles_estimate"] = 43200.0
     cg["runs"]["lstm_m4f_nominal"]["bit_exact"] = False
     new = report.render(results)
     for text in ("| 1 (train) | 0.9877 |", "| 1 (train) | 2000 | 1234 |", "| MLP | a | 0.0142 | 0.0155 |",
-                 "0.04242", "| 0.03131 |", "| 0.07778 |", "Median 12345 instructions", "period at 216 MHz and 1 instruction", "| NO ("):
+                 "0.04242", "| 0.03131 |", "| 0.07778 |", "median 12345 instructions per step",
+                 "about 43,200 cycles, **20.0 % of a 1 kHz period at 216 MHz (216,000 cycles)**",
+                 "(5.7 % and ", "| NO ("):
         assert text in new, text
-    assert before["median"] not in new and before["clock"] not in new
+    assert all(v not in new for v in before.values())
 
 
 def test_reached_is_lower_is_better():

@@ -353,19 +353,44 @@ def render_codegen_hil(d: dict) -> tuple[str, str]:
             "of the nominal PIL-M4F flight above):\n\n"
           + table(["check", "value", "limit", "ok"], [[c["name"], c["value"], c["limit"], c["ok"]]
                                                      for c in b["checks"]])
-          + f"\n\nMedian {b['step_instructions_median']:.0f} instructions per step "
-            f"({100 * b['step_median_period_fraction_at_1_cpi']:.1f} % of a {b['loop_hz'] / 1e3:g} kHz period at "
-            f"{b['clock_hz'] / 1e6:g} MHz and 1 instruction per cycle; the max is "
-            f"{100 * b['step_max_period_fraction_at_1_cpi']:.1f} %; QEMU counts instructions, not cycles).\n\n"
+          + "\n\n" + _step_share(d) + "\n\n"
             f"![per-step instructions]({d['budget_figure']})\n"
           + _budget_boards(d.get("budgets") or {})
-          + _profile_section(d.get("profile") or {}, d.get("profile_figure")))
+          + _profile_section(d.get("profile") or {}, d.get("profile_figure"), _cycles_per_period(b)))
     return "Generated C in the loop: SIL, PIL-host, the QEMU boards, budget", md
 
 
-def _profile_section(profiles: dict, figure: str | None) -> str:
+def _cycles_per_period(b: dict) -> int:
+    """Clock cycles in one control period of the budget's board (as hil/budget.py's cycles_per_period),
+    from the clock and loop rate the report states beside it."""
+    return int(round(b["clock_hz"] / b["loop_hz"]))
+
+
+def _step_share(d: dict) -> str:
+    """The step's share of the control period: first the cycle estimate's (cycles / cycles per period),
+    the profile of the budget's controller, then the exact per-step instructions of the budget's
+    flight (their share at 1 instruction per cycle: QEMU counts instructions, not cycles)."""
+    b = d["budget"]
+    period = _cycles_per_period(b)
+    where = f"a {b['loop_hz'] / 1e3:g} kHz period at {b['clock_hz'] / 1e6:g} MHz ({period:,} cycles)"
+    exact = (f"median {b['step_instructions_median']:.0f} instructions per step over the nominal PIL-M4F flight, "
+             f"max {b['step_instructions_max']} ({100 * b['step_instructions_median'] / period:.1f} % and "
+             f"{100 * b['step_instructions_max'] / period:.1f} % of the period at 1 instruction per cycle; "
+             "QEMU counts instructions, not cycles)")
+    name = d.get("budget_profile", "LSTM PDP")
+    p = (d.get("profile") or {}).get(name)
+    if p is None:
+        return f"No cycle estimate of this controller in this run's results (no profile); exactly: {exact}."
+    cyc = p["step_cycles_estimate"]
+    return (f"The {name}'s step: about {cyc:,.0f} cycles, **{100 * cyc / period:.1f} % of {where}** (an estimate "
+            "from the Cortex-M4 timings in hil/cortex_m4_timings.json, of the median profiled step below, "
+            f"{p['total']:,} instructions). Exactly: {exact}.")
+
+
+def _profile_section(profiles: dict, figure: str | None, period: int) -> str:
     """Where the step goes (`tiltctl budget --profile`): M4F instructions of each part of the median
-    profiled step, and the cycle estimate (an estimate from the Cortex-M4 timings, not a measurement)."""
+    profiled step, and the cycle estimate (an estimate from the Cortex-M4 timings, not a measurement)
+    with its share of the control period (``period`` cycles)."""
     if not profiles:
         return ""
     parts: list[str] = []
@@ -375,6 +400,8 @@ def _profile_section(profiles: dict, figure: str | None) -> str:
     rows.append(["total (the median profiled step)", *[p["total"] for p in profiles.values()]])
     rows.append(["cycle estimate (hil/cortex_m4_timings.json)",
                  *[round(p["step_cycles_estimate"]) for p in profiles.values()]])
+    rows.append([f"cycle estimate's share of the period ({period:,} cycles)",
+                 *[f"{100 * p['step_cycles_estimate'] / period:.1f} %" for p in profiles.values()]])
     n = {p["steps_profiled"] for p in profiles.values()}
     return ("\n\nWhere the step goes (`tiltctl budget --profile`; M4F instructions executed under QEMU, mapped to "
             f"the ELF's symbols, the median of {'/'.join(map(str, sorted(n)))} profiled steps; the parts add up "

@@ -365,6 +365,7 @@ def merge_codegen_hil(ctx: Context, parts: dict) -> dict:
     plot_profile(profile, ctx.out / "m4f_step_profile.png")
     return {"runs": {**nominal["runs"], **challenged["runs"], **boards["runs"]}, "manifest": parts["export"]["manifest"],
             "budget": nominal["budget"], "budgets": {"m4f": nominal["budget"], **boards["budgets"]}, "profile": profile,
+            "budget_profile": "LSTM PDP",          # the budget's controller (part_hil_levels): its profile's cycles
             "duration_s": _hil_dur(ctx), "budget_figure": "m4f_step_instructions.png",
             "profile_figure": "m4f_step_profile.png",
             "checks": nominal["checks"] + challenged["checks"] + boards["checks"]}
