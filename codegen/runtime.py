@@ -22,7 +22,7 @@ ABI_MACROS = {"tilt_ctl_api.h": ("TILT_RUNTIME_ABI", RUNTIME_ABI), "tilt_ctl.h":
 
 # Built from firmware_c/ beside every generated controller (the manifest lists them too).
 RUNTIME_SOURCES = paths.RUNTIME_SOURCES
-RUNTIME_HEADERS = ("tilt_ctl_api.h", "tilt_ctl.h", "tilt_traj.h", "tilt_math.h")
+RUNTIME_HEADERS = ("tilt_ctl_api.h", "tilt_ctl.h", "tilt_traj.h", "tilt_math.h", "tilt_math_tables.inc")
 
 GENERATOR = "tiltctl export"
 GENERATOR_REV = 3      # bump when the emitted text changes for the same spec (3: the envelope check)

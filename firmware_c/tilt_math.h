@@ -89,7 +89,9 @@
  * Revision 4: sigmoid as 1/(1 + e^-x) for both signs (monotone by construction; t/(1+t) was not).
  * Revision 5: adds tilt_tanhf_table, tilt_sigmoidf_table and tilt_sincosf (no earlier result
  * changed). Revision 6: the table kernels as fmaf cubics on uniform segments (their results change;
- * no other function's), and their prescaled variants (issue 14).
+ * no other function's), and their prescaled variants (issue 14). Revision 7: the table kernels'
+ * rows refitted by a portable fit (codegen/activation_tables.py; their results change by an ulp or
+ * so in a few segments, no other function's).
  */
 #ifndef TILT_MATH_H_INCLUDED
 #define TILT_MATH_H_INCLUDED
@@ -102,7 +104,7 @@ extern "C" {
 #endif
 
 #define TILT_MATH_ABI 1
-#define TILT_MATH_REVISION 6
+#define TILT_MATH_REVISION 7
 
 /* Bit pattern of the only NaN the tilt_ functions return (positive quiet NaN). */
 #define TILT_NAN_BITS 0x7FC00000u

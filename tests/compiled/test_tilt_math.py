@@ -6,9 +6,13 @@ required: a missing tool fails the tests loudly (ToolchainError), it never skips
 """
 from __future__ import annotations
 
+import json
 import math
+import os
+import platform
 import re
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -16,10 +20,12 @@ import pytest
 
 from tiltctl.common import toolchain
 from hil.baremetal import build_program, run_program
+from codegen import activation_tables
 from tiltctl.app.benchmarks import math_bench
 
 SRC = toolchain.FIRMWARE / "tilt_math.c"
 HDR = toolchain.FIRMWARE / "tilt_math.h"
+TABLES = toolchain.FIRMWARE / "tilt_math_tables.inc"
 NAN_BITS = 0x7FC00000
 LIBM_NAMES = re.compile(r"\b(expf?|tanhf?|atan2f?|sinf?|cosf?|sqrtf?|floorf?|roundf?|ldexpf?|"
                         r"scalbnf?|frexpf?|fmodf?|powf?|logf?|__\w*_finite)\b")
@@ -544,6 +550,8 @@ GOLDEN_HASHES = {
         "0f406a21", "30029612"],   # revision 5 only adds functions
     6: ["6e40ac5e", "1c17ea89", "ee516504", "87cf479b", "aaf12b95", "6d4b93ef", "dda4275e",
         "0f406a21", "30029612"],   # revision 6 changes only the table kernels (TABLE_GOLDEN_HASHES)
+    7: ["6e40ac5e", "1c17ea89", "ee516504", "87cf479b", "aaf12b95", "6d4b93ef", "dda4275e",
+        "0f406a21", "30029612"],   # revision 7: the table kernels' rows refitted portably (issue 24)
 }
 
 
@@ -634,11 +642,8 @@ def test_prescaled_table_kernels_equal_the_table_kernels_bitwise(vlib):
 def test_tanh32_rows_are_the_rows_times_32_and_give_32_tanh(vlib):
     """tilt_tanh32_rows_ is tilt_tanh_rows_ times 32 bit for bit, and tilt_tanhf_table32x32_inline(y) ==
     32 * tilt_tanhf_table32_inline(y) bit for bit wherever no partial result is subnormal (|y| >= 2^-100 here)."""
-    text = SRC.read_text()
-    block = text.split("tilt_tanh32_rows_[2 * TILT_TANH_HALF_ROWS_ + 1][4] = {", 1)[1].split("};", 1)[0]
-    rows32 = np.array([np.float32(v[:-1]) for v in re.findall(r"[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?f", block)],
-                      dtype=np.float32).reshape(-1, 4)
-    rows, _ = math_bench.tables_in_source(text)
+    rows, rows32, _ = activation_tables.tables_in_source(TABLES.read_text())
+    assert rows.shape == rows32.shape == (activation_tables.TANH_ROWS, 4)
     assert np.array_equal(rows32.view(np.uint32), (np.float32(32.0) * rows).view(np.uint32))
     rng = np.random.default_rng(16)
     y = rng.integers(0, 2**32, 2_000_000, dtype=np.uint64).astype(np.uint32).view(np.float32)
@@ -659,14 +664,102 @@ def test_table_kernel_results_stay_in_range(vlib):
     assert np.all(np.abs(t) <= 1.0) and np.all((s >= 0.0) & (s <= 1.0))
 
 
-def test_table_rows_are_reproduced_by_the_fit():
-    """Every row of both tables refitted by math_bench equals, bit for bit, what tilt_math.c holds:
-    the tables are the documented fit, not hand-edited numbers (about 30 s)."""
-    tanh_c, sigmoid_c = math_bench.tables_in_source(SRC.read_text())
-    assert tanh_c.shape == (math_bench.TANH_ROWS, 4)
-    assert sigmoid_c.shape == (2 * math_bench.SIGMOID_HALF_ROWS + 1, 4)
-    assert np.array_equal(math_bench.tanh_table_rows().view(np.uint32), tanh_c.view(np.uint32))
-    assert np.array_equal(math_bench.sigmoid_table_rows().view(np.uint32), sigmoid_c.view(np.uint32))
+def test_tables_file_is_the_fit_byte_for_byte():
+    """firmware_c/tilt_math_tables.inc is exactly what codegen.activation_tables fits, every row of
+    both tables: generated, never hand-edited (about 40 s)."""
+    text = TABLES.read_text()
+    tanh_c, _, sigmoid_c = activation_tables.tables_in_source(text)
+    assert tanh_c.shape == (activation_tables.TANH_ROWS, 4)
+    assert sigmoid_c.shape == (activation_tables.SIGMOID_ROWS, 4)
+    assert activation_tables.activation_tables_c() == text
+
+
+# Rows fitted again in fresh processes under other BLAS kernels, thread counts and numpy SIMD paths:
+# the rows of both signs, the odd row, the ill-conditioned ones near tanh = 1 (where the cubic's
+# higher coefficients are set by the reference's last float64 bits) and sigmoid's both ends.
+KERNEL_ROWS = {"tanh": [0, 1, 16, 100, 286, 287, 288, 300, 400, 574],
+               "sigmoid": [0, 16, 25, 200, 254, 255, 256, 400, 510]}
+FIT_ROWS_PY = """
+import json, sys
+import numpy as np
+from codegen import activation_tables as a
+rows = json.loads(sys.argv[1])
+t = a.tanh_table_rows(rows["tanh"])[rows["tanh"]]
+s = a.sigmoid_table_rows(rows["sigmoid"])[rows["sigmoid"]]
+print(json.dumps({"tanh": t.view(np.uint32).tolist(), "sigmoid": s.view(np.uint32).tolist()}))
+"""
+
+
+def _cpu_flags() -> set:
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return set()
+    m = re.search(r"^(?:flags|Features)\s*:(.*)$", text, re.M)
+    return set(m.group(1).split()) if m else set()
+
+
+def fit_environments() -> dict:
+    """Environments that change the arithmetic numpy and OpenBLAS dispatch to on this CPU: another
+    OpenBLAS core type (one every x86-64 runs: Prescott; Sandybridge where there is AVX), other
+    thread counts, and numpy's SIMD dispatch switched down to its baseline (NPY_DISABLE_CPU_FEATURES:
+    np.tanh and np.exp give other last bits there)."""
+    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+    simd_off = " ".join(f for f in __cpu_dispatch__ if __cpu_features__.get(f))
+    x86 = platform.machine() in ("x86_64", "AMD64")
+    envs = {"default, 1 thread": {"OPENBLAS_NUM_THREADS": "1"},
+            "simd off, 2 threads": {"NPY_DISABLE_CPU_FEATURES": simd_off, "OPENBLAS_NUM_THREADS": "2"}}
+    if x86:
+        envs["Prescott, simd off"] = {"OPENBLAS_CORETYPE": "Prescott", "NPY_DISABLE_CPU_FEATURES": simd_off,
+                                      "OPENBLAS_NUM_THREADS": "1"}
+        if "avx" in _cpu_flags():
+            envs["Sandybridge, 2 threads"] = {"OPENBLAS_CORETYPE": "Sandybridge", "OPENBLAS_NUM_THREADS": "2"}
+    else:
+        envs["ARMV8"] = {"OPENBLAS_CORETYPE": "ARMV8", "OPENBLAS_NUM_THREADS": "1"}
+    return envs
+
+
+def fit_rows_in(env: dict, module: str = "codegen.activation_tables") -> dict:
+    """The KERNEL_ROWS' bits fitted by ``module`` in a fresh interpreter under ``env``."""
+    code = FIT_ROWS_PY.replace("from codegen import activation_tables as a", f"import {module} as a")
+    full = {k: v for k, v in os.environ.items()
+            if k not in ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES", "OPENBLAS_NUM_THREADS")}
+    full.update(env, PYTHONPATH=str(toolchain.FIRMWARE.parent))
+    out = subprocess.run([sys.executable, "-c", code, json.dumps(KERNEL_ROWS)], env=full, capture_output=True,
+                         text=True, timeout=600, cwd=toolchain.FIRMWARE.parent)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_the_fit_gives_the_same_bits_under_every_kernel_and_simd_path():
+    """The fit under each of fit_environments(), in fresh processes, gives the rows the file holds,
+    bit for bit (the refit through lstsq and np.tanh failed this on a CPU other than the one that
+    fitted it, and here with numpy's SIMD dispatch off)."""
+    tanh_c, _, sigmoid_c = activation_tables.tables_in_source(TABLES.read_text())
+    want = {"tanh": tanh_c[KERNEL_ROWS["tanh"]].view(np.uint32).tolist(),
+            "sigmoid": sigmoid_c[KERNEL_ROWS["sigmoid"]].view(np.uint32).tolist()}
+    got = {name: fit_rows_in(env) for name, env in fit_environments().items()}
+    assert got == {name: want for name in got}
+
+
+def test_fma_f32_is_exactly_rounded_on_half_way_sums():
+    """fma_f32's fast path (one float64 sum) is only taken where it cannot double-round: on sums
+    made to fall half-way between two float32 with a nonzero rest, it agrees with the exact TwoSum
+    path, and the results are the correctly rounded ones (checked in exact rational arithmetic)."""
+    from fractions import Fraction
+    rng = np.random.default_rng(24)
+    a = rng.uniform(1, 2, 4000).astype(np.float32)
+    b = (np.float32(2.0 ** -24) * (1 + 2 * rng.integers(0, 4, 4000))).astype(np.float32)   # a*b: odd multiples
+    c = rng.uniform(1, 2, 4000).astype(np.float32)
+    got = activation_tables.fma_f32(a, b, c)
+    p = a.astype(np.float64) * b.astype(np.float64)
+    assert np.array_equal(got.view(np.uint32), activation_tables._fma_f32_exact(p, c.astype(np.float64)).view(np.uint32))
+    for ai, bi, ci, gi in zip(a[:300], b[:300], c[:300], got[:300]):
+        exact = Fraction(float(ai)) * Fraction(float(bi)) + Fraction(float(ci))
+        lo = np.float32(float(exact))
+        cands = [np.nextafter(lo, np.float32(-np.inf)), lo, np.nextafter(lo, np.float32(np.inf))]
+        best = min(cands, key=lambda v: (abs(Fraction(float(v)) - exact), int(np.float32(v).view(np.uint32)) & 1))
+        assert gi == best, (ai, bi, ci)
 
 
 TABLE_XCHECK_C = r"""
@@ -721,7 +814,9 @@ def _table_hashes(tmp_path: Path, build: str) -> list[str]:
 
 # Output-bit fingerprint of the table kernels (TABLE_XCHECK_C) per TILT_MATH_REVISION.
 TABLE_GOLDEN_HASHES = {5: ["69a2be7d", "10c86c6d"],
-                       6: ["9459add3", "87fdc139"]}   # fmaf cubics on uniform segments (issue 14)
+                       6: ["9459add3", "87fdc139"],   # fmaf cubics on uniform segments (issue 14)
+                       7: ["9459add3", "87fdc139"]}   # refitted portably (issue 24): 361 of the floats in
+# the refitted segments changed by an ulp, none of TABLE_XCHECK_C's 200,000 inputs
 
 
 def test_table_kernels_bit_identical_on_gcc_clang_and_cortex_m4f(tmp_path):

@@ -229,8 +229,8 @@ def arm_cost_table(work_dir: Path) -> dict:
     return table
 
 
-# The table kernels' coefficients, their fit and their recorded bounds: activation_tables (re-exported).
-from tiltctl.app.benchmarks.activation_tables import (  # noqa: E402,F401
+# The table kernels' coefficients, their fit and their recorded bounds: codegen.activation_tables (re-exported).
+from codegen.activation_tables import (  # noqa: E402,F401
     SIGMOID_HALF_ROWS, SIGMOID_SCALE, TABLE_MAX_ULP, TABLE_RANGE_ULP, TANH_HALF_ROWS, TANH_ROWS, TANH_SCALE,
     activation_tables_c, fma_f32, horner_f32, sigmoid_table_rows, tables_in_source,
     tanh_table_rows, ulp_error)
@@ -478,12 +478,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--exhaustive", action="store_true",
                     help="also test every float input of the unary functions (about 30 min)")
-    ap.add_argument("--tables", action="store_true",
-                    help="only print the C of the table kernels' rows (to paste into tilt_math.c)")
     args = ap.parse_args()
-    if args.tables:
-        print(activation_tables_c(), end="")
-        return
     res = run()
     cost = res["cost"]
     print("Host instructions per call (valgrind callgrind, x86-64 gcc -O2, net of the "
