@@ -62,7 +62,8 @@ WARN      := -std=c99 -Wall -Wextra -Werror -pedantic -Wconversion -Wdouble-prom
 DETERMIN  := -ffp-contract=off -fno-math-errno
 
 # ---- host ------------------------------------------------------------------------------------
-HOST_CC     ?= gcc
+# clang, where SIL is built by gcc (tiltctl.common.toolchain.HOST_FIRMWARE_CC): host verdicts cross compilers
+HOST_CC     ?= clang
 HOST_DIR    := $(BUILD_DIR)/host
 HOST_CFLAGS := -O2 $(HOST_EXTRA) $(WARN) -fno-fast-math $(DETERMIN) $(INCLUDES) -MMD -MP
 HOST_SRCS   := $(FW_SRCS) $(HERE)/boards/host/board_host.c

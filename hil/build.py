@@ -13,6 +13,9 @@ own build tree, and a re-export that adds or drops a source gets a fresh one (ma
 files of the old tree would name a source that is gone); make rebuilds what changed. Missing
 tools raise ToolchainError (never a silent skip).
 
+The host firmware is built by clang (tiltctl.common.toolchain.HOST_FIRMWARE_CC) while SIL is built by
+gcc (HOST_CC): the host's bit-exact verdict then crosses compilers as well as the link.
+
 The host build gets ``-mfma`` (HOST_EXTRA) when the CPU has the FMA instructions (host_fma_flags):
 the fast net kernels' fmaf is then one vfmadd instead of a libm call. fmaf is exactly rounded either
 way, so the bits are the same (the host-vs-SIL/M4F bit tests prove it); -ffp-contract=off stays, so
@@ -28,10 +31,11 @@ from pathlib import Path
 
 from hil.errors import TargetError
 from tiltctl.common.paths import FIRMWARE, build_path
+from tiltctl.common.toolchain import HOST_FIRMWARE_CC
 
 ARM_BUILDS = ("m4f", "m4f-rt", "m4f-semihost", "m7", "m7-semihost", "f405", "f405-qemu", "f405-semihost")
 ARM_TOOLS = ["make", "arm-none-eabi-gcc", "arm-none-eabi-objcopy"]
-TOOLS = {"host": ["make", "gcc"], **{b: ARM_TOOLS for b in ARM_BUILDS}}
+TOOLS = {"host": ["make", HOST_FIRMWARE_CC], **{b: ARM_TOOLS for b in ARM_BUILDS}}
 OUTPUT = {"host": Path("host") / "tiltfw-host", **{b: Path(b) / "tiltfw.elf" for b in ARM_BUILDS}}
 
 
@@ -52,7 +56,7 @@ def host_fma_flags() -> list[str]:
 def build_dir_for(gen_dir: Path) -> Path:
     gen_dir = Path(gen_dir).resolve()
     sources = sorted(p.name for p in gen_dir.glob("*.c"))
-    key = hashlib.sha256("\n".join([str(gen_dir), *sources]).encode()).hexdigest()[:12]
+    key = hashlib.sha256("\n".join([str(gen_dir), *sources, HOST_FIRMWARE_CC]).encode()).hexdigest()[:12]
     return build_path("fw", key)
 
 
@@ -65,7 +69,7 @@ def build_firmware(target: str, gen_dir: Path, build_dir: Path | None = None,
             raise BuildError(f"{tool} not found on PATH: needed to build the {target} firmware")
     bdir = Path(build_dir) if build_dir else build_dir_for(gen_dir)
     if target == "host":
-        make_vars = {"HOST_EXTRA": " ".join(host_fma_flags()), **(make_vars or {})}
+        make_vars = {"HOST_CC": HOST_FIRMWARE_CC, "HOST_EXTRA": " ".join(host_fma_flags()), **(make_vars or {})}
     cmd = ["make", "-C", str(FIRMWARE), target, f"GEN_DIR={Path(gen_dir).resolve()}",
            f"BUILD_DIR={bdir}", f"MAVGEN={sys.executable}",
            *[f"{k}={v}" for k, v in (make_vars or {}).items()]]

@@ -60,7 +60,7 @@ def build_library(gen_dir: Path, build: Path | None = None) -> Path:
     gen_dir = Path(gen_dir).resolve()
     srcs = controller_sources(gen_dir)
     h = hashlib.sha256()
-    inputs = srcs + sorted(gen_dir.glob("*.h")) + sorted(FIRMWARE.glob("*.h"))
+    inputs = srcs + sorted(gen_dir.glob("*.h")) + sorted(FIRMWARE.glob("*.h")) + sorted(FIRMWARE.glob("*.inc"))
     for p in inputs:
         h.update(str(p).encode())
         h.update(p.read_bytes())

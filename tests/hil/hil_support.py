@@ -75,7 +75,7 @@ def sil_ctl(fake_gen_dir):
 
 @pytest.fixture(scope="session")
 def host_fw(fake_gen_dir) -> Path:
-    require_tool("gcc")
+    require_tool("clang")
     require_tool("make")
     return build_firmware("host", fake_gen_dir)
 

@@ -280,3 +280,36 @@ def test_dead_target_is_reported_quickly(host_fw):
         with pytest.raises(LockstepError, match="exited"):
             run_lockstep(t, TRAJ, DT, 10, DyingPlant(), np.zeros(6), np.zeros(6), step_timeout=0.2)
     assert time.monotonic() - t0 < 3.0
+
+
+def _compilers(binary) -> str:
+    """The .comment section of an ELF: each compiler that built one of its objects leaves its line."""
+    return subprocess.run(["readelf", "-p", ".comment", str(binary)], capture_output=True, text=True,
+                          check=True).stdout
+
+
+def test_host_firmware_and_sil_come_from_different_compilers(host_fw, sil_ctl):
+    """The host firmware's objects are clang's and SIL's gcc's, so every host-vs-SIL bit-exact verdict
+    crosses compilers (a build both made with gcc proves little about the arithmetic)."""
+    from tiltctl.common import toolchain
+    assert (toolchain.HOST_CC, toolchain.HOST_FIRMWARE_CC) == ("gcc", "clang")
+    assert "clang version" in _compilers(host_fw)
+    assert "clang" not in _compilers(sil_ctl.lib_path) and "GCC:" in _compilers(sil_ctl.lib_path)
+
+
+def test_sil_library_is_rebuilt_when_an_included_runtime_file_changes(tmp_path, monkeypatch, fake_gen_dir):
+    """SIL's cache key covers firmware_c's included files, the generated tables (.inc) too: a changed
+    table row gives another library, never the stale one."""
+    import shutil
+
+    from hil import sil
+    fw = tmp_path / "firmware_c"
+    shutil.copytree(sil.FIRMWARE, fw, ignore=shutil.ignore_patterns("fuzz", "examples", "boards", "proto"))
+    monkeypatch.setattr(sil, "FIRMWARE", fw)
+    first = sil.build_library(fake_gen_dir, build=tmp_path / "sil")
+    inc = fw / "tilt_math_tables.inc"
+    text = inc.read_text()
+    row = text.index("    {", text.index("tilt_sigmoid_rows_")) + len("    {")
+    inc.write_text(text[:row] + "0.25f," + text[row:].split(",", 1)[1])     # one coefficient another
+    second = sil.build_library(fake_gen_dir, build=tmp_path / "sil")
+    assert second != first and second.is_file()

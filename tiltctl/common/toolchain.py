@@ -15,7 +15,10 @@ from tiltctl.common.paths import FIRMWARE, REPO  # noqa: F401 - re-exported for 
 DETERMINISM = ["-ffp-contract=off", "-fno-fast-math", "-fno-math-errno"]
 STRICT_WARNINGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion",
                    "-Wdouble-promotion", "-Wfloat-equal", "-Wswitch-enum"]
-HOST_CC = "gcc"
+HOST_CC = "gcc"                 # SIL and every in-process build
+# The host firmware (firmware_c/Makefile's HOST_CC, hil/build.py) is built by the other compiler, so that
+# every host-vs-SIL bit-exact verdict crosses compilers, not only the link.
+HOST_FIRMWARE_CC = "clang"
 ARM_CC = "arm-none-eabi-gcc"
 ARM_CPU = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"]
 
