@@ -349,6 +349,10 @@ def test_outside_flags_a_checked_input_past_either_bound_and_a_non_finite_state(
     # the float32 next to each bound, outward: the largest not above lo, the smallest not below hi
     assert float(np.nextafter(np.float32(lo), np.float32(1))) > -0.3 and float(np.nextafter(np.float32(hi), np.float32(-1))) < 0.7
     assert _box(-0.25, 0.5).bounds32["G"] == ([-0.25] * 3, [0.5] * 3)       # float32 already: kept
+    for v in (-0.7, 0.1, 0.3, -0.3):            # float32(v) above v (-0.7, 0.1) and below it (0.3, -0.3)
+        (lo_v,), (hi_v,) = (b[:1] for b in _box(v, v).bounds32["G"])
+        assert lo_v <= v < float(np.nextafter(np.float32(lo_v), np.float32(np.inf))), v
+        assert hi_v >= v > float(np.nextafter(np.float32(hi_v), np.float32(-np.inf))), v
     x = np.zeros((9, 12))
     x[1, 3], x[2, 3] = lo, hi                                       # phi on its bounds: inside
     x[3, 3] = float(np.nextafter(np.float32(lo), np.float32(-1)))   # one float32 under lo

@@ -88,6 +88,9 @@ def test_each_limit_fails_on_its_own_and_holds_at_equality(m4f_elf, tmp_path):
     assert rep["ok"], rep["failed"]
     assert rep["regions"]["sram"] == rep["memory"]["data_bytes"] + rep["memory"]["bss_bytes"] > 0
     assert (rep["step_cost_max"], rep["step_cost_p99"]) == (1000, pytest.approx(990.01))
+    assert rep["step_instructions_median"] == rep["step_cost_median"] == 500.5 and rep["cycles_per_period"] == 168000
+    assert rep["step_max_period_fraction_at_1_cpi"] == 1000 / 168000
+    assert rep["step_median_period_fraction_at_1_cpi"] == 500.5 / 168000
     setters = _at_figures(rep)
 
     def with_limits(off_for):
@@ -126,8 +129,33 @@ def test_the_step_is_held_to_the_limit_of_its_unit(m4f_elf, tmp_path):
                                                     b["step_cost_p99_max"].update(instructions=10 ** 6, cycles=10 ** 6)))
     cyc = check_budget(m4f_elf, p, step_costs=COSTS, cost_unit="cycles")
     assert cyc["failed"] == ["step_cycles_max"] and cyc["step_instructions_max"] is None
+    assert cyc["step_instructions_median"] is None and cyc["step_instructions_p99"] is None
+    assert cyc["step_max_period_fraction_at_1_cpi"] is None and cyc["step_median_period_fraction_at_1_cpi"] is None
     assert cyc["step_max_period_fraction"] == 1000 / 168000
     ins = check_budget(m4f_elf, p, step_costs=COSTS)
     assert ins["ok"] and ins["step_max_period_fraction"] is None
     ns = check_budget(m4f_elf, p, step_costs=COSTS, cost_unit="ns")
     assert ns["ok"] is False and ns["failed"] == ["step costs in ns: the budget has a limit for cycles, instructions only"]
+
+
+def test_the_stack_is_held_to_the_stack_the_image_reserves(m4f_elf, tmp_path):
+    """A budget allowing more stack than the linker script reserves holds the stack to the reservation."""
+    require_tool("arm-none-eabi-size")
+    rep = check_budget(m4f_elf, _budget_file(tmp_path, "stack", lambda b: b.update(stack_bytes_max=10 ** 6)))
+    (c,) = [c for c in rep["checks"] if c["name"] == "stack_bytes"]
+    assert c["limit"] == rep["memory"]["stack_reserved_bytes"] > 0
+
+
+def test_no_step_costs_no_step_checks(m4f_elf):
+    require_tool("arm-none-eabi-size")
+    rep = check_budget(m4f_elf)
+    assert rep["ok"] and rep["steps"] == {"n": 0} and rep["step_cost_max"] is None
+    assert {c["name"] for c in rep["checks"]} == {"flash_bytes", "ram_bytes", "stack_bytes"}
+
+
+def test_step_stats():
+    from hil.budget import step_stats
+    assert step_stats([]) == {"n": 0}
+    assert step_stats([7]) == {"n": 1, "max": 7, "p99": 7.0, "median": 7.0, "mean": 7.0, "min": 7}
+    assert step_stats(np.array([[4, 1], [3, 2]])) == {"n": 4, "max": 4, "p99": pytest.approx(3.97), "median": 2.5,
+                                                       "mean": 2.5, "min": 1}

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from hil.compare import compare_bits
 
@@ -100,3 +101,19 @@ def test_envelope_counts_against_the_targets_own_count():
     assert envelope_counts(run)["outside_envelope_match"] is True
     empty = envelope_counts(SimpleNamespace(status=np.zeros(0, np.int8)))
     assert empty["outside_envelope_steps"] == 0 and empty["outside_envelope_fraction"] == 0.0
+
+
+def test_one_dimensional_and_other_widths_name_their_fields():
+    """A 1-D array is one field per step (f0); arrays of another width than 8 name theirs f0, f1, ...
+    (here fewer steps than fields); the fields given name them."""
+    a = np.zeros(5, np.float32)
+    b = a.copy()
+    b[3] = 1.0
+    r = compare_bits(a, b)
+    assert r["mismatches"] == 1 and r["first"]["field"] == "f0" and r["first"]["step"] == 3 and r["shape_a"] == [5, 1]
+    c, d = np.zeros((2, 3), np.float32), np.zeros((2, 3), np.float32)
+    d[1, 2] = -0.0
+    assert compare_bits(c, d)["first"]["field"] == "f2"
+    assert compare_bits(c, d, fields=["x", "y", "z"])["first"]["field"] == "z"
+    with pytest.raises(ValueError, match="field counts differ"):
+        compare_bits(c, np.zeros((2, 4), np.float32))

@@ -330,6 +330,11 @@ def test_an_unrecovered_fault_or_a_missing_status_fails():
             res.link_status = None
         acc = reconcile(_INJ, res)
         assert acc["match"] is False, gone
+    # a counter neither report carries counts 0 on both sides
+    res = _consistent()
+    for status in (res.extra["status_before"], res.link_status):
+        del status["unknown_id"], status["failsafe_count"]
+    assert reconcile(_INJ, res)["match"] is True
     # a target that starts from zero and ends consistent still matches (the rule needs both reports)
     res = _consistent()
     res.extra["status_before"] = {"bad_crc": 0}
@@ -344,7 +349,7 @@ def test_resend_counts_of_the_injector():
     from hil.faults import FaultyTransport
     hit = {1: ("h2t", "drop"), 2: ("t2h", "delay"), 3: ("h2t", "duplicate"), 4: ("t2h", "bitflip"),
            5: ("h2t", "garbage")}
-    writes = {0: 1, 1: 2, 2: 4, 3: 2, 4: 1, 5: 1, 6: 3}
-    assert FaultyTransport._resend_counts(hit, writes) == {"resends_seen": 1 + 3 + 1 + 2, "spurious": 0 + 2 + 1 + 2,
-                                                           "unrecovered": 1}
+    writes = {0: 1, 1: 2, 2: 4, 3: 2, 4: 1, 5: 1, 6: 3, 7: 2}
+    assert FaultyTransport._resend_counts(hit, writes) == {"resends_seen": 1 + 3 + 1 + 2 + 1,
+                                                           "spurious": 0 + 2 + 1 + 2 + 1, "unrecovered": 1}
     assert FaultyTransport._resend_counts({}, {0: 1}) == {"resends_seen": 0, "spurious": 0, "unrecovered": 0}
