@@ -70,11 +70,16 @@ def resolve(controller: str, net: str | None = None, model_dir=None) -> tuple[st
     return arch, Path(model_dir)
 
 
-def make(controller: str, net: str | None = None, model_dir=None, gains: Gains | None = None):
-    """The controller ``controller`` flying ``net`` from ``model_dir`` (see ``resolve``)."""
+def make(controller: str, net: str | None = None, model_dir=None, gains: Gains | None = None,
+         model_params=None):
+    """The controller ``controller`` flying ``net`` from ``model_dir`` (see ``resolve``);
+    ``model_params`` (VehicleParams): the exact SMC's own model instead of the nominal one (the
+    "oracle", told the vehicle's true parameters)."""
     net, model_dir = resolve(controller, net, model_dir)
+    if model_params is not None and controller != "smc":
+        raise ValueError(f"model_params: the model of the exact SMC (--controller smc), not of {controller}")
     if controller == "smc":
-        return SMC(gains=gains, params=NOMINAL)
+        return SMC(gains=gains, params=model_params or NOMINAL)
     if controller == "neural-smc":
         return SMC(source=neural_source(model_dir), gains=gains, params=NOMINAL)
     from tiltctl.learning.direct_controller import DirectController

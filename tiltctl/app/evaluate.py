@@ -36,6 +36,7 @@ from tiltctl.vehicle.plant import Challenges
 from tiltctl.vehicle.trajectory import PAPER_ENVELOPE, Envelope
 
 EXACT = "smc"
+ORACLE = "oracle"          # the exact SMC told the vehicle's true parameters (only on another vehicle than nominal)
 PLANTS = ("nominal", "challenged")
 
 
@@ -78,6 +79,7 @@ class Config:
     plants: tuple[str, ...] = PLANTS
     batch: int = 50                               # flights per simulate call
     groups: tuple[Group, ...] = ()
+    vehicles: tuple = ()                          # tiltctl.vehicle.vehicles.Vehicle each; () = the nominal one
 
     def __post_init__(self):
         if not (isinstance(self.n, int) and self.n >= 1):
@@ -97,19 +99,30 @@ class Config:
             if len(set(names)) != len(names):
                 raise ValueError(f"models: names must differ from each other and from {EXACT!r}, found {names}")
 
+        names = [v.name for v in self.all_vehicles()]
+        if len(set(names)) != len(names):
+            raise ValueError(f"vehicles: every vehicle needs a name of its own, found {names}")
+
     def all_groups(self) -> tuple[Group, ...]:
         return self.groups or (Group(models=self.models),)
 
+    def all_vehicles(self) -> tuple:
+        from tiltctl.vehicle.vehicles import NOMINAL_VEHICLE
+        return self.vehicles or (NOMINAL_VEHICLE,)
 
-def make_controller(model_dir: Path | None, group: Group = Group()):
-    """The exact SMC (None) or the neural SMC of a PDP model directory, under the group's law."""
+
+def make_controller(model_dir: Path | None, group: Group = Group(), model_params=None):
+    """The exact SMC (None) or the neural SMC of a PDP model directory, under the group's law;
+    ``model_params``: the exact SMC's own model (the oracle's: the vehicle's true parameters)."""
     from tiltctl.app import controllers
     if model_dir is not None and not Path(model_dir).is_dir():
         raise FileNotFoundError(f"--model {model_dir}: no such model directory (train one with `tiltctl train pdp`)")
     source = None if model_dir is None else controllers.neural_source(model_dir)
     gf = group.gains
-    return controllers.SMC(source=source, gains=gf.gains if gf else None, params=gf.params() if gf else NOMINAL,
-                           slew_dps=group.slew())
+    params = model_params if model_params is not None else (gf.params() if gf else NOMINAL)
+    if model_params is not None and gf is not None:        # the gains file's w_max, the vehicle's physics
+        params = model_params.replace(w_max=gf.params().w_max)
+    return controllers.SMC(source=source, gains=gf.gains if gf else None, params=params, slew_dps=group.slew())
 
 
 def load_groups(path) -> tuple[Group, ...]:
@@ -121,8 +134,10 @@ def load_groups(path) -> tuple[Group, ...]:
     path = Path(path)
     doc = read_json(path, "controllers file", ControllersFileError)
     where = str(path)
-    if not isinstance(doc, dict) or set(doc) != {"groups"} or not isinstance(doc["groups"], list) or not doc["groups"]:
-        raise ControllersFileError(f"{where}: expected {{\"groups\": [a group, ...]}} (README, 'Comparing defaults')")
+    if (not isinstance(doc, dict) or "groups" not in doc or not set(doc) <= {"groups", "vehicles"}
+            or not isinstance(doc["groups"], list) or not doc["groups"]):
+        raise ControllersFileError(f"{where}: expected {{\"groups\": [a group, ...], \"vehicles\": [optional]}} "
+                                   "(README, 'Comparing defaults')")
     out = []
     for i, g in enumerate(doc["groups"]):
         at = f"{where}: groups[{i}]"
@@ -165,12 +180,32 @@ def load_groups(path) -> tuple[Group, ...]:
     return tuple(out)
 
 
+def load_file_vehicles(path) -> tuple:
+    """The controllers file's "vehicles": a list of vehicle files (relative to the file's folder) or
+    names (nominal, paper, paper-x<S>); none: ()."""
+    from tiltctl.common.fileio import read_json
+    from tiltctl.vehicle import vehicles
+    path = Path(path)
+    doc = read_json(path, "controllers file", ControllersFileError)
+    items = doc.get("vehicles", []) if isinstance(doc, dict) else []
+    if not isinstance(items, list) or not all(isinstance(v, str) and v for v in items):
+        raise ControllersFileError(f"{path}: field 'vehicles': expected a list of vehicle files or names, found {items!r}"[:300])
+    out = []
+    for i, v in enumerate(items):
+        at = v if Path(v).is_absolute() or not (path.parent / v).is_file() else str(path.parent / v)
+        try:
+            out.append(vehicles.resolve(at))
+        except vehicles.VehicleError as exc:
+            raise ControllersFileError(f"{path}: vehicles[{i}]: {exc}") from None
+    return tuple(out)
+
+
 def outside_steps(status_counts: dict) -> int:
     """Steps whose status says the state was outside the envelope (flying on, or the safe output)."""
     return sum(int(status_counts.get(str(c), 0)) for c in (smc.STATUS_OUTSIDE, smc.STATUS_OUTSIDE_SAFE))
 
 
-def summarize(rows: list[dict], ref_rows: list[dict] | None = None) -> dict:
+def summarize(rows: list[dict], ref_rows: list[dict] | None = None, oracle_rows: list[dict] | None = None) -> dict:
     tt = np.array([r["tt_mae"] for r in rows])
     div = np.array([r["diverged"] for r in rows])
     out = {"n": len(rows), "diverged": int(div.sum()), "median_tt_mae": float(np.median(tt)),
@@ -190,49 +225,101 @@ def summarize(rows: list[dict], ref_rows: list[dict] | None = None) -> dict:
         ok = ~div & ~ref_div
         out["median_ratio_to_smc"] = float(np.median(tt[ok] / ref[ok])) if ok.any() else None
         out["diverged_where_smc_did_not"] = [i for i in range(len(rows)) if div[i] and not ref_div[i]]
+    if oracle_rows is not None:
+        orc = np.array([r["tt_mae"] for r in oracle_rows])
+        ok = ~div & ~np.array([r["diverged"] for r in oracle_rows])
+        out["median_ratio_to_oracle"] = float(np.median(tt[ok] / orc[ok])) if ok.any() else None
     return out
 
 
+def plant_label(vehicle, plant: str, cfg: Config) -> str:
+    """A results block's name: the plant, prefixed by the vehicle when the run flies other vehicles."""
+    return plant if cfg.all_vehicles() == (vehicle,) and vehicle.name == "nominal" else f"{vehicle.name} {plant}"
+
+
 def evaluate(cfg: Config, progress: bool = True) -> dict:
-    """Fly every group's controllers on every drawn trajectory and plant; the result is JSON-able,
-    with ``exit_status`` its verdict."""
+    """Fly every group's controllers on every drawn trajectory, vehicle and plant; on a vehicle other
+    than the nominal one, each group's oracle (its exact SMC told the true parameters) too. The
+    result is JSON-able, with ``exit_status`` its verdict."""
     trajs = cfg.envelope.draw(cfg.n, cfg.draw_seed)
     seeds = [cfg.seed0 + i for i in range(cfg.n)]
     entries = [(g, name, path) for g in cfg.all_groups() for name, path in ((EXACT, None), *g.models)]
     ctrls = {g.key(name): make_controller(path, g) for g, name, path in entries}
-    bar = progress_bar(total=len(cfg.plants) * len(entries) * cfg.n, desc="evaluate", unit="flight", enabled=progress)
+    vehicles = cfg.all_vehicles()
+    n_oracle = sum(len(cfg.all_groups()) for v in vehicles if v.name != "nominal")
+    bar = progress_bar(total=len(cfg.plants) * (len(vehicles) * len(entries) + n_oracle) * cfg.n, desc="evaluate",
+                       unit="flight", enabled=progress)
     results, failed = {}, []
-    for plant in cfg.plants:
-        ch = Challenges.parse(None, all_on=plant == "challenged")
-        block = {}
-        for g, name, _ in entries:
-            key, rows, wall = g.key(name), [], 0.0
-            ctrl = ctrls[key]
-            boxed = getattr(getattr(ctrl, "source", None), "envelope", None) is not None
-            for i in range(0, cfg.n, cfg.batch):
-                res, w = sim.simulate(ctrl, trajs[i:i + cfg.batch], seeds[i:i + cfg.batch], cfg.duration, ch,
-                                      log_every=10 ** 9)
-                wall += w
-                rows += [{"flight": i + k, "seed": r.seed, "tt_mae": r.tt_mae, "diverged": r.diverged,
-                          "t_diverge": r.t_diverge, "max_abs_beta_deg": r.max_abs_beta_deg, "steps": r.steps,
-                          "outside_envelope_steps": outside_steps(r.status_counts) if boxed else None}
-                         for k, r in enumerate(res)]
-                bar.update(len(res))
-            block[key] = {"group": g.name, "controller": name, "rows": rows, "wall_s": wall}
-        for g, name, _ in entries:
-            b = block[g.key(name)]
-            b["summary"] = summarize(b["rows"], None if name == EXACT else block[g.key(EXACT)]["rows"])
-            if g.judged and b["summary"].get("diverged_where_smc_did_not"):
-                failed.append(f"{g.key(name)} diverged on {len(b['summary']['diverged_where_smc_did_not'])} {plant} "
-                              f"flight(s) the exact SMC flew through")
-        results[plant] = block
+    for vehicle in vehicles:
+        mine = entries + ([(g, ORACLE, None) for g in cfg.all_groups()] if vehicle.name != "nominal" else [])
+        for g in cfg.all_groups():
+            if vehicle.name != "nominal":
+                ctrls[g.key(ORACLE)] = make_controller(None, g, model_params=vehicle.params)
+        for plant in cfg.plants:
+            label = plant_label(vehicle, plant, cfg)
+            ch = Challenges.parse(None, all_on=plant == "challenged",
+                                  vehicle=None if vehicle.name == "nominal" else vehicle)
+            block = {}
+            for g, name, _ in mine:
+                key, rows, wall = g.key(name), [], 0.0
+                ctrl = ctrls[key]
+                boxed = getattr(getattr(ctrl, "source", None), "envelope", None) is not None
+                for i in range(0, cfg.n, cfg.batch):
+                    res, w = sim.simulate(ctrl, trajs[i:i + cfg.batch], seeds[i:i + cfg.batch], cfg.duration, ch,
+                                          log_every=10 ** 9)
+                    wall += w
+                    rows += [{"flight": i + k, "seed": r.seed, "tt_mae": r.tt_mae, "diverged": r.diverged,
+                              "t_diverge": r.t_diverge, "max_abs_beta_deg": r.max_abs_beta_deg, "steps": r.steps,
+                              "outside_envelope_steps": outside_steps(r.status_counts) if boxed else None}
+                             for k, r in enumerate(res)]
+                    bar.update(len(res))
+                block[key] = {"group": g.name, "controller": name, "vehicle": vehicle.name, "plant": plant,
+                              "rows": rows, "wall_s": wall}
+            for g, name, _ in mine:
+                b = block[g.key(name)]
+                oracle = block.get(g.key(ORACLE))
+                b["summary"] = summarize(b["rows"], None if name == EXACT else block[g.key(EXACT)]["rows"],
+                                         None if oracle is None or name == ORACLE else oracle["rows"])
+                if g.judged and name != ORACLE and b["summary"].get("diverged_where_smc_did_not"):
+                    failed.append(f"{g.key(name)} diverged on {len(b['summary']['diverged_where_smc_did_not'])} "
+                                  f"{label} flight(s) the exact SMC flew through")
+            results[label] = block
     bar.close()
-    return {"n": cfg.n, "duration_s": cfg.duration, "draw_seed": cfg.draw_seed, "seed0": cfg.seed0,
-            "envelope": cfg.envelope.to_dict(),
-            "groups": {g.name: {"models": {name: str(p) for name, p in g.models}, **g.law()} for g in cfg.all_groups()},
-            "table": table(results), "results": results,
-            "trajectories": [t.to_dict() for t in trajs],
-            "verdict": {"holds": not failed, "failed": failed}, "exit_status": 1 if failed else 0}
+    out = {"n": cfg.n, "duration_s": cfg.duration, "draw_seed": cfg.draw_seed, "seed0": cfg.seed0,
+           "envelope": cfg.envelope.to_dict(),
+           "groups": {g.name: {"models": {name: str(p) for name, p in g.models}, **g.law()} for g in cfg.all_groups()},
+           "vehicles": [v.record() for v in vehicles],
+           "table": table(results), "results": results,
+           "trajectories": [t.to_dict() for t in trajs],
+           "verdict": {"holds": not failed, "failed": failed}, "exit_status": 1 if failed else 0}
+    if len(vehicles) > 1:
+        out["pooled"] = pooled(results, cfg)
+    return out
+
+
+def pooled(results: dict, cfg: Config) -> list[dict]:
+    """Per plant and controller, the summary over every vehicle's flights at once (median over the
+    vehicles and the trajectories; ratios flight by flight, to the same vehicle's exact SMC and oracle)."""
+    out = []
+    for plant in cfg.plants:
+        blocks = [results[plant_label(v, plant, cfg)] for v in cfg.all_vehicles()]
+        for key in dict.fromkeys(k for b in blocks for k in b):
+            have = [b for b in blocks if key in b]
+            rows = [r for b in have for r in b[key]["rows"]]
+            first = have[0][key]
+            name, g = first["controller"], first["group"]
+            gkey = (lambda c: f"{g}: {c}" if g else c)
+            ref = None if name == EXACT else [r for b in have for r in b[gkey(EXACT)]["rows"]]
+            orc = None       # on the nominal vehicle the exact SMC is its own oracle
+            if name != ORACLE and any(gkey(ORACLE) in b for b in have):
+                orc = [r for b in have for r in b[gkey(ORACLE) if gkey(ORACLE) in b else gkey(EXACT)]["rows"]]
+            s = summarize(rows, ref, orc)
+            out.append({"plant": plant, "vehicle": f"all {len(have)}", "group": g, "controller": name,
+                        "diverged": s["diverged"], "n": s["n"], "median_tt_mae": s["median_tt_mae"],
+                        "median_ratio_to_smc": s.get("median_ratio_to_smc"),
+                        "median_ratio_to_oracle": s.get("median_ratio_to_oracle"),
+                        "outside_envelope_fraction": s.get("outside_envelope_fraction")})
+    return out
 
 
 def table(results: dict) -> list[dict]:
@@ -244,21 +331,30 @@ def table(results: dict) -> list[dict]:
             out.append({"plant": plant, "group": b.get("group", ""), "controller": b.get("controller", key),
                         "diverged": s["diverged"], "n": s["n"],
                         "median_tt_mae": s["median_tt_mae"], "median_ratio_to_smc": s.get("median_ratio_to_smc"),
+                        "median_ratio_to_oracle": s.get("median_ratio_to_oracle"),
                         "outside_envelope_fraction": s.get("outside_envelope_fraction")})
     return out
 
 
 def format_table(rows: list[dict]) -> str:
-    """A markdown table; with a "group" column when the rows come from named groups."""
+    """A markdown table; with a "group" column when the rows come from named groups, a "vehicle" one
+    for pooled rows and a ratio to the oracle when the run flew another vehicle."""
     grouped = any(r.get("group") for r in rows)
-    head = ["plant", *(["group"] if grouped else []), "controller", "diverged", "median TT-MAE",
-            "median ratio to exact SMC", "steps outside envelope"]
+    vehicle = any(r.get("vehicle") for r in rows)
+    oracle = any(r.get("median_ratio_to_oracle") is not None for r in rows)
+    head = ["plant", *(["vehicle"] if vehicle else []), *(["group"] if grouped else []), "controller", "diverged",
+            "median TT-MAE", "median ratio to exact SMC", *(["median ratio to oracle"] if oracle else []),
+            "steps outside envelope"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+
+    def ratio(v):
+        return "-" if v is None else f"{v:.2f}"
     for r in rows:
-        ratio = "-" if r["median_ratio_to_smc"] is None else f"{r['median_ratio_to_smc']:.2f}"
         frac = r.get("outside_envelope_fraction")
-        cells = [r["plant"], *([r.get("group", "")] if grouped else []), r["controller"], f"{r['diverged']} / {r['n']}",
-                 f"{r['median_tt_mae']:.4f}", ratio, "-" if frac is None else f"{100 * frac:.1f} %"]
+        cells = [r["plant"], *([r.get("vehicle", "")] if vehicle else []), *([r.get("group", "")] if grouped else []),
+                 r["controller"], f"{r['diverged']} / {r['n']}", f"{r['median_tt_mae']:.4f}",
+                 ratio(r["median_ratio_to_smc"]), *([ratio(r.get("median_ratio_to_oracle"))] if oracle else []),
+                 "-" if frac is None else f"{100 * frac:.1f} %"]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

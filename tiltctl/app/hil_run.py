@@ -270,7 +270,8 @@ def run(spec: HilSpec, progress_print: bool = True) -> dict:
         result["_lockstep"] = res
     result.update(plants[-1].metrics())
     result.update({"gen_dir": str(gen), "controller": source, "trajectory": fl.trajectory.name, "seed": fl.seed,
-                   "challenges": fl.challenges.names, "duration_s": fl.duration, "total_wall_s": wall,
+                   "challenges": fl.challenges.names, "vehicle": fl.challenges.vehicle_name,
+                   "duration_s": fl.duration, "total_wall_s": wall,
                    "tlog": None if target == "sil" else str(tlog)})
     if target == "sil":
         ctrl = python_design(spec.controller, source)

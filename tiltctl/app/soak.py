@@ -186,6 +186,7 @@ def run_soak(spec: SoakSpec, progress: bool = True) -> dict:
     mem = memory_verdict(samples, int(spec.warmup * n_steps))
     result = {"target": "host", "controller": source, "gen_dir": str(gen), "steps": n_steps,
               "trajectory": fl.trajectory.name, "seed": fl.seed, "challenges": fl.challenges.names,
+              "vehicle": fl.challenges.vehicle_name,
               "fault_rate": spec.fault_rate, "fault_seed": spec.fault_seed, "wall_s": wall,
               "steps_per_s": n_steps / wall, "bit_exact": checker.mismatches == 0,
               "mismatches": checker.mismatches, "first_mismatch": checker.first_mismatch,

@@ -7,6 +7,9 @@
   65 of 100 for the MLP and the LSTM); trained on this design, none of 100 (nominal or challenged).
 * ``collect`` (``--design paper``): the paper's five maneuvers, described below.
 
+Either flies a vehicle (``--vehicle``; meta["vehicle"], the nominal one by default): the labels a and
+G stay the nominal model's, "xbar_ddot" is what that vehicle measured.
+
 Format (version 1): a directory with ``dataset.npz`` (arrays, one row per logged sample) and
 ``dataset.json`` (metadata: format version, field list with shapes and units, vehicle parameters,
 controller, challenges and seeds, sample counts per maneuver and split, code version).
@@ -31,6 +34,7 @@ from tiltctl import __version__
 from tiltctl.vehicle import model, sim, trajectory
 from tiltctl.vehicle.params import NOMINAL
 from tiltctl.vehicle.plant import Challenges
+from tiltctl.vehicle.vehicles import NOMINAL_VEHICLE
 
 FORMAT_VERSION = 1
 FIELDS = {   # name: (shape per sample, unit/meaning)
@@ -85,9 +89,21 @@ def _log_parts(parts: dict, flight: int, lg: dict) -> None:
     parts["G"].append(g)
 
 
+def vehicle_record(vehicle) -> dict:
+    """meta["vehicle"]: the vehicle the flights flew (the nominal one when None)."""
+    return (vehicle or NOMINAL_VEHICLE).record()
+
+
+def from_vehicle(meta: dict) -> bool:
+    """Whether a data set's flights flew another vehicle than the nominal model (its a and G labels,
+    the nominal model's, are then not the truth: train on the measured accelerations)."""
+    v = meta.get("vehicle")
+    return v is not None and v.get("params") != NOMINAL.to_dict()
+
+
 def collect(controller, duration: float = 200.0, log_dt: float = 0.1, challenges: Challenges = Challenges(),
             seed: int = 1, dt: float = 1e-3, progress: bool = False, controller_name: str = "smc") -> Dataset:
-    """Fly the five maneuvers (one batch) and log every ``log_dt`` seconds."""
+    """Fly the five maneuvers (one batch) and log every ``log_dt`` seconds (on challenges.vehicle)."""
     log_every = int(round(log_dt / dt))
     mans = [1, 2, 3, 4, 5]
     results, wall = sim.simulate(controller, [trajectory.maneuver(m) for m in mans], [seed] * 5, duration,
@@ -103,7 +119,8 @@ def collect(controller, duration: float = 200.0, log_dt: float = 0.1, challenges
     meta = {
         "format_version": FORMAT_VERSION, "tiltctl_version": __version__,
         "fields": {k: {"shape": list(s), "unit": u} for k, (s, u) in FIELDS.items()},
-        "params": NOMINAL.to_dict(), "controller": controller_name, "challenges": challenges.names,
+        "params": NOMINAL.to_dict(), "vehicle": vehicle_record(challenges.vehicle),
+        "controller": controller_name, "challenges": challenges.names,
         "seed": seed, "duration_s": duration, "log_dt_s": log_dt, "control_dt_s": dt,
         "usage": {str(m): trajectory.MANEUVER_USAGE[m] for m in mans},
         "samples_per_maneuver": counts,
@@ -177,8 +194,9 @@ def split_of(i: int, n: int, fractions) -> str:
 
 
 def collect_envelope(controller, design: EnvelopeDesign = EnvelopeDesign(), envelope=None, dt: float = 1e-3,
-                     progress: bool = False, controller_name: str = "smc") -> Dataset:
-    """Fly ``design`` (nominal flights in one batch, challenged ones in another) and log them."""
+                     progress: bool = False, controller_name: str = "smc", vehicle=None) -> Dataset:
+    """Fly ``design`` (nominal flights in one batch, challenged ones in another) and log them;
+    ``vehicle`` (tiltctl.vehicle.vehicles.Vehicle): the vehicle every flight flies (None: nominal)."""
     envelope = envelope or trajectory.PAPER_ENVELOPE
     trajs = envelope.draw(design.flights, design.draw_seed, corners=design.corner_flights())
     log_every = int(round(design.log_dt / dt))
@@ -191,7 +209,8 @@ def collect_envelope(controller, design: EnvelopeDesign = EnvelopeDesign(), enve
         if not idx:
             continue
         res, w = sim.simulate(controller, [trajs[i] for i in idx], [design.draw_seed + i for i in idx],
-                              design.duration, Challenges.parse(None, all_on=flag), dt=dt, log_every=log_every,
+                              design.duration, Challenges.parse(None, all_on=flag, vehicle=vehicle), dt=dt,
+                              log_every=log_every,
                               progress=progress)
         wall += w
         for i, r in zip(idx, res):
@@ -208,7 +227,7 @@ def collect_envelope(controller, design: EnvelopeDesign = EnvelopeDesign(), enve
     meta = {
         "format_version": FORMAT_VERSION, "tiltctl_version": __version__,
         "fields": {k: {"shape": list(s), "unit": u} for k, (s, u) in FIELDS.items()},
-        "params": NOMINAL.to_dict(), "controller": controller_name,
+        "params": NOMINAL.to_dict(), "vehicle": vehicle_record(vehicle), "controller": controller_name,
         "design": {**dataclasses.asdict(design), "kind": "envelope"}, "envelope": envelope.to_dict(),
         "challenges": Challenges.parse(None, all_on=True).names,
         "challenged_flights": [i + 1 for i, c in enumerate(challenged) if c],

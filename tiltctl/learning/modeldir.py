@@ -118,6 +118,8 @@ def _common_meta(kind, arch, stateful, metrics, config, dataset_meta, dataset_sh
     return {"format": FORMAT, "format_version": FORMAT_VERSION, "kind": kind, "arch": arch,
             "stateful": bool(stateful), "metrics": metrics or {}, "config": config or {},
             "dataset": {"meta": dataset_meta or {}, "sha256": dataset_sha256},
+            # the vehicle the training data flew: its record, or "unknown" (flight logs of a real vehicle)
+            "vehicle": (dataset_meta or {}).get("vehicle", "unknown"),
             "torch_version": torch.__version__,
             "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
 

@@ -18,6 +18,7 @@ import numpy as np
 from tiltctl.vehicle import model
 from tiltctl.common.jit import BatchedCall, compiled
 from tiltctl.vehicle.params import NOMINAL, VehicleParams, challenged
+from tiltctl.vehicle.vehicles import Vehicle  # noqa: F401 - Challenges.vehicle's type
 
 CHALLENGES = ("motor-lag", "servo-rate", "actuation-error", "params", "wind")
 NS = model.NX + 8
@@ -41,6 +42,9 @@ class Challenges:
     actuation_mode: str = "bias"         # "bias": drawn once per run; "noise": redrawn every step (b)
     e_plant: float = 0.06                # m, unmodelled CG offset (c, option B)
     wind_t_on: float = 0.0               # s, wind step time (d)
+    # The vehicle the plant is (tiltctl.vehicle.vehicles.Vehicle; None: the nominal one). The other
+    # challenges act on it (the params challenge perturbs it as it would the nominal vehicle).
+    vehicle: "Vehicle | None" = None
 
     @classmethod
     def parse(cls, text: str | None, all_on: bool = False, **settings) -> "Challenges":
@@ -61,7 +65,12 @@ class Challenges:
         return [n for n in CHALLENGES if getattr(self, n.replace("-", "_"))]
 
     def plant_params(self, nominal: VehicleParams = NOMINAL) -> VehicleParams:
-        return challenged(nominal, self.e_plant) if self.params else nominal
+        base = self.vehicle.params if self.vehicle is not None else nominal
+        return challenged(base, self.e_plant) if self.params else base
+
+    @property
+    def vehicle_name(self) -> str:
+        return self.vehicle.name if self.vehicle is not None else "nominal"
 
 
 @dataclasses.dataclass(frozen=True)

@@ -3,6 +3,7 @@
     tiltctl simulate | collect | train | export     tiltctl/app/cli/design.py
     tiltctl hil | budget                            tiltctl/app/cli/loop.py
     tiltctl bench | sweep | soak | reproduce        tiltctl/app/cli/campaigns.py
+    tiltctl log-flights | vehicle                   tiltctl/app/cli/vehicle.py
 
 Only this package reads argparse namespaces: it turns them into the library's option objects
 (tiltctl.app.hil_run.HilSpec, tiltctl.app.sweep.Config, ...) and calls the library.
@@ -13,7 +14,7 @@ import argparse
 import json
 import sys
 
-from tiltctl.app.cli import campaigns, design, loop
+from tiltctl.app.cli import campaigns, design, loop, vehicle
 from tiltctl.app.cli.common import (EXIT_STATUSES, EXIT_TARGET_FAILED, EXIT_USAGE, TEST_FIRMWARE_GEN_ENV, CliError,
                                     json_default)
 
@@ -28,7 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=EXIT_STATUSES, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for group in (design, loop, campaigns):
+    for group in (design, loop, campaigns, vehicle):
         group.register(sub)
     return parser
 

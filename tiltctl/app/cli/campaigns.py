@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from tiltctl.app.cli.common import add_command, add_flight_args, seed_arg
+from tiltctl.app.cli.common import add_command, add_flight_args, add_vehicle_arg, seed_arg, vehicle_setup
 from tiltctl.common.paths import build_path
 
 
@@ -46,7 +46,8 @@ def config_from_args(args):
     from tiltctl.vehicle.plant import CHALLENGES
     cfg = sweep.Config(level=args.level, controller=args.controller, net=args.net, model=args.model,
                  maneuver=args.maneuver, duration=args.duration, challenges=tuple(c for c in CHALLENGES if c in ch),
-                 wind=wind, servo_rate=servo, actuation_mode=args.actuation_mode, grid=grid)
+                 wind=wind, servo_rate=servo, actuation_mode=args.actuation_mode, grid=grid,
+                 vehicle=None if getattr(args, "vehicle", None) is None else vehicle_setup(args.vehicle).record())
     sweep.validate(cfg)
     return cfg
 
@@ -195,6 +196,7 @@ def register(sub) -> None:
                         "parameter errors: 0 exact, 1 the paper's); several axes comma-separated or as repeated "
                         "--grid; each cell flies every seed of --seeds (cells x seeds flights: pass a few seeds); "
                         "an axis turns its challenge on")
+    add_vehicle_arg(p)
     p.add_argument("--batch", type=int, metavar="N", help="runs per task (default 10 at mil, 50 for a grid, 2 at sil)")
     p.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: the number of cores)")
     p.add_argument("--scheduler", metavar="ADDR", help="a Dask scheduler (tcp://HOST:PORT) instead of the local pool")

@@ -72,6 +72,26 @@ def add_flight_args(p: argparse.ArgumentParser, duration: float) -> None:
                    help="servo slew limit with the servo-rate challenge, deg/s (default 150)")
     g.add_argument("--motor-tau", type=positive_arg, default=100e-6, metavar="S",
                    help="BLDC first-order lag with the motor-lag challenge, s (default 100e-6)")
+    add_vehicle_arg(g)
+
+
+def add_vehicle_arg(g) -> None:
+    g.add_argument("--vehicle", metavar="FILE|NAME",
+                   help="the vehicle the plant is: a JSON file of vehicle parameters (m, l, e, Ixx, Iyy, Izz, "
+                        "kf, km, w_max, layout; a field left out is nominal) or a name: nominal, paper (the "
+                        "paper's parameter changes), paper-x<S> (those at scale S, e.g. paper-x2). The "
+                        "controller keeps the nominal model (default: nominal)")
+
+
+def vehicle_setup(text):
+    """The Vehicle of --vehicle (None when not given); a bad file or name is a CliError (exit 2)."""
+    if text is None:
+        return None
+    from tiltctl.vehicle.vehicles import VehicleError, resolve
+    try:
+        return resolve(text)
+    except VehicleError as exc:
+        raise CliError(f"--vehicle: {exc}") from None
 
 
 def flight_setup(args):
@@ -79,7 +99,8 @@ def flight_setup(args):
     from tiltctl.vehicle.plant import Challenges
     traj = trajectory.load(args.trajectory) if args.trajectory else trajectory.maneuver(args.maneuver)
     ch = Challenges.parse(args.challenge, args.challenged, actuation_mode=args.actuation_mode,
-                          servo_rate_dps=args.servo_rate, motor_tau=args.motor_tau)
+                          servo_rate_dps=args.servo_rate, motor_tau=args.motor_tau,
+                          vehicle=vehicle_setup(getattr(args, "vehicle", None)))
     return traj, ch
 
 

@@ -6,8 +6,8 @@ import json
 import sys
 from pathlib import Path
 
-from tiltctl.app.cli.common import (CliError, add_command, add_flight_args, flight_setup, positive_arg,
-                                    seed_arg)
+from tiltctl.app.cli.common import (CliError, add_command, add_flight_args, add_vehicle_arg, flight_setup,
+                                    positive_arg, seed_arg, vehicle_setup)
 from tiltctl.common.paths import build_path
 
 
@@ -22,11 +22,17 @@ def load_gains(path):
 def cmd_simulate(args) -> dict:
     from tiltctl.app import controllers, plots
     from tiltctl.vehicle import sim
+    from tiltctl.vehicle.vehicles import NOMINAL_VEHICLE
     traj, ch = flight_setup(args)
     gains_file = load_gains(args.gains)
     net, model_dir = controllers.resolve(args.controller, args.net, args.model)
+    model_vehicle = vehicle_setup(args.model_params) if args.model_params else None
+    if model_vehicle is not None and (args.controller != "smc" or gains_file is not None):
+        raise CliError("--model-params applies to --controller smc without --gains (the exact SMC told the "
+                       "vehicle's parameters); a gains file carries its own parameters")
     if gains_file is None:
-        ctrl = controllers.make(args.controller, net, model_dir)
+        ctrl = controllers.make(args.controller, net, model_dir,
+                                model_params=model_vehicle.params if model_vehicle else None)
     elif args.controller == "direct":
         raise CliError("--gains applies to --controller smc or neural-smc (a direct controller has no SMC gains)")
     else:       # the file's gains, w_max and slew rate, as `tiltctl export --gains` compiles them in
@@ -46,7 +52,9 @@ def cmd_simulate(args) -> dict:
                                  progress=not args.no_progress, plant=plant)
     r = results[0]
     out = {"controller": args.controller, "net": net, "model": str(model_dir) if model_dir else None,
-           "plant": args.plant, "trajectory": r.trajectory, "seed": r.seed,
+           "plant": args.plant, "vehicle": (ch.vehicle or NOMINAL_VEHICLE).record(),
+           "model_params": model_vehicle.record() if model_vehicle else None,
+           "trajectory": r.trajectory, "seed": r.seed,
            "challenges": r.challenges, "duration_s": args.duration,
            "tt_mae": r.tt_mae, "tt_mae_axes": r.tt_mae_axes, "diverged": r.diverged,
            "t_diverge": r.t_diverge, "steps": r.steps, "wall_s": wall,
@@ -61,8 +69,9 @@ def cmd_simulate(args) -> dict:
         out["plot"] = str(args.plot)
     if not args.json:
         state = f"DIVERGED at t = {r.t_diverge:.2f} s" if r.diverged else "no divergence"
-        print(f"{out['controller']} on {r.trajectory}, {args.duration:g} s, "
-              f"{'challenged: ' + ','.join(r.challenges) if r.challenges else 'nominal plant'}, seed {r.seed}")
+        told = f" told {model_vehicle.name}'s parameters" if model_vehicle else ""
+        print(f"{out['controller']}{told} on {r.trajectory}, {args.duration:g} s, vehicle {ch.vehicle_name}, "
+              f"{'challenged: ' + ','.join(r.challenges) if r.challenges else 'no challenge'}, seed {r.seed}")
         print(f"  TT-MAE {r.tt_mae:.5f}  per axis " + " ".join(f"{v:.4g}" for v in r.tt_mae_axes))
         print(f"  {state}; {r.steps} steps in {wall:.1f} s; max |beta| {r.max_abs_beta_deg:.1f} deg, "
               f"max w {r.max_w:.0f} rad/s")
@@ -74,10 +83,11 @@ def cmd_collect(args) -> dict:
     from tiltctl.vehicle.plant import Challenges
     from tiltctl.vehicle.trajectory import Envelope, PAPER_ENVELOPE
     from tiltctl.control.smc import SMC
+    vehicle = vehicle_setup(args.vehicle)
     if args.design == "paper":
         if args.flights is not None or args.envelope or args.corners is not None:
             raise CliError("--flights, --corners and --envelope apply to --design envelope, not paper")
-        ch = Challenges.parse(args.challenge, args.challenged)
+        ch = Challenges.parse(args.challenge, args.challenged, vehicle=vehicle)
         ds = dataset.collect(SMC(), duration=args.duration or 200.0, log_dt=args.log_dt, challenges=ch,
                              seed=1 if args.seed is None else args.seed, progress=not args.no_progress,
                              controller_name=args.controller)
@@ -95,13 +105,14 @@ def cmd_collect(args) -> dict:
         if args.corners is not None:
             design = dataclasses.replace(design, corners=args.corners)
         ds = dataset.collect_envelope(SMC(), design, env, progress=not args.no_progress,
-                                      controller_name=args.controller)
+                                      controller_name=args.controller, vehicle=vehicle)
     out = dataset.save(ds, args.out)
     if not args.json:
-        print(f"wrote {out}/dataset.npz and dataset.json ({args.design} design): {len(ds.arrays['t'])} samples "
+        print(f"wrote {out}/dataset.npz and dataset.json ({args.design} design, vehicle "
+              f"{ds.meta['vehicle']['name']}): {len(ds.arrays['t'])} samples "
               f"(train {ds.meta['samples_per_split']['train']}, validation "
               f"{ds.meta['samples_per_split']['validation']}, test {ds.meta['samples_per_split']['test']})")
-    return {"out": str(out), "design": args.design, "samples": len(ds.arrays["t"]),
+    return {"out": str(out), "design": args.design, "vehicle": ds.meta["vehicle"], "samples": len(ds.arrays["t"]),
             "samples_per_split": ds.meta["samples_per_split"],
             "samples_per_maneuver": ds.meta["samples_per_maneuver"], "wall_s": ds.meta["collect_wall_s"]}
 
@@ -132,8 +143,14 @@ def cmd_train(args) -> dict:
             raise CliError(f"{flag} applies to train pdp only")
     if args.logs and args.targets == "labels":
         raise CliError("--logs trains on --targets structured (a log has no a and G labels), found --targets labels")
-    targets = args.targets or ("structured" if args.logs else "labels")
     ds = log_training_set(args.logs, args.data) if args.logs else dataset.load(args.data or build_path("data"))
+    # flown on another vehicle than the nominal model (or logged): learn what was measured, never the
+    # nominal model's labels, which would only copy what the exact SMC already knows
+    measured = args.logs or dataset.from_vehicle(ds.meta)
+    if measured and args.targets == "labels" and not args.logs:
+        print(f"warning: {args.data}: flown on vehicle {ds.meta['vehicle']['name']!r}, but --targets labels fits the "
+              "nominal model's a and G, not that vehicle", file=sys.stderr)
+    targets = args.targets or ("structured" if measured else "labels")
     default = f"{args.what}-{args.arch}" + ("-logs" if args.logs else "")
     out = Path(args.out) if args.out else build_path("models", default)
     if args.what == "pdp":
@@ -180,13 +197,33 @@ def cmd_export(args) -> dict:
             "c_sources": [f for f in man["written"] if f.endswith((".c", ".h"))]}
 
 
+def evaluate_vehicles(args, file_vehicles=()) -> tuple:
+    """The vehicles of evaluate: every --vehicle, the family of --vehicles N --spread P, the controllers
+    file's; none given: the nominal one."""
+    from tiltctl.vehicle import vehicles as vmod
+    out = [vehicle_setup(v) for v in (args.vehicle or [])] + list(file_vehicles)
+    if (args.vehicles is None) != (args.spread is None):
+        raise CliError("--vehicles N and --spread P go together (N vehicles within +-P % of nominal)")
+    if args.vehicles is not None:
+        try:
+            out += vmod.family(args.vehicles, args.spread, args.vehicle_seed)
+        except vmod.VehicleError as exc:
+            raise CliError(str(exc)) from None
+    names = [v.name for v in out]
+    if len(set(names)) != len(names):
+        raise CliError(f"--vehicle: each vehicle once, found {names}")
+    return tuple(out)
+
+
 def cmd_evaluate(args) -> dict:
     from tiltctl.app import evaluate
     from tiltctl.vehicle.trajectory import Envelope, PAPER_ENVELOPE
     if args.controllers and (args.model or args.gains):
         raise CliError("--controllers FILE names every group's models and law: drop --model and --gains")
+    file_vehicles = ()
     if args.controllers:
         groups = evaluate.load_groups(args.controllers)
+        file_vehicles = evaluate.load_file_vehicles(args.controllers)
     else:
         models = []
         for spec in args.model or [str(build_path("models", "pdp-mlp")), str(build_path("models", "pdp-lstm"))]:
@@ -199,7 +236,7 @@ def cmd_evaluate(args) -> dict:
     plants = ("nominal", "challenged") if args.plant == "both" else (args.plant,)
     cfg = evaluate.Config(groups=groups, n=args.n, duration=args.duration,
                           envelope=Envelope.load(args.envelope) if args.envelope else PAPER_ENVELOPE,
-                          draw_seed=args.draw_seed, plants=plants)
+                          draw_seed=args.draw_seed, plants=plants, vehicles=evaluate_vehicles(args, file_vehicles))
     out = evaluate.evaluate(cfg, progress=not args.no_progress)
     if args.out:
         from tiltctl.common.fileio import write_atomic
@@ -214,6 +251,9 @@ def cmd_evaluate(args) -> dict:
         if len(groups) > 1:
             print(evaluate.format_side_by_side(out["table"]) + "\n")
         print(evaluate.format_table(out["table"]))
+        if "pooled" in out:
+            print(f"\nover all {len(out['vehicles'])} vehicles:")
+            print(evaluate.format_table(out["pooled"]))
         print("verdict: " + ("holds" if out["verdict"]["holds"] else "FAILED: " + "; ".join(out["verdict"]["failed"])))
     if not args.rows:
         for block in out["results"].values():
@@ -238,6 +278,10 @@ def register(sub) -> None:
     p.add_argument("--plant-model", metavar="DIR", help="PDP model directory of --plant learned (default: --model)")
     p.add_argument("--gains", metavar="FILE", help="SMC gains (and w_max, slew_dps) from a JSON file instead of the defaults "
                    "(format: README, 'Gains files'); `tiltctl export --gains FILE` compiles the same into the C")
+    p.add_argument("--model-params", metavar="FILE|NAME",
+                   help="--controller smc only: the exact SMC's own model has these parameters instead of the "
+                        "nominal ones (a vehicle file or name as --vehicle takes): the 'oracle', told the "
+                        "vehicle's true parameters")
     add_flight_args(p, duration=100.0)
     p = add_command(sub, "collect", cmd_collect, "fly the exact-model SMC and log the PDP data set",
             "--design envelope (default): --flights random trajectories from the paper's envelope (or "
@@ -266,6 +310,7 @@ def register(sub) -> None:
     p.add_argument("--seed", type=seed_arg, default=None,
                    help="paper design: challenge seed (default 1); envelope design: the draw's seed (default "
                         "1000; the evaluation draws with 0)")
+    add_vehicle_arg(p)
     p = add_command(sub, "evaluate", cmd_evaluate, "fly the controllers on random trajectories of the envelope",
             "Draw --n random trajectories from the paper's envelope (tiltctl/vehicle/trajectory.py Envelope: "
             "X, Y, Z amplitudes 2-5 m, roll and pitch 15-30 deg, yaw 90-360 deg, frequencies 0.1-0.5 rad/s, "
@@ -280,6 +325,14 @@ def register(sub) -> None:
     p.add_argument("--controllers", metavar="FILE",
                    help="groups of controllers, each under its own law, side by side (e.g. the old defaults "
                         "beside the new; README, 'Comparing defaults'); instead of --model and --gains")
+    p.add_argument("--vehicle", action="append", metavar="FILE|NAME",
+                   help="fly this vehicle (repeatable): a vehicle file or a name (nominal, paper, paper-x<S>); on "
+                        "a vehicle other than nominal each group's oracle (its exact SMC told the vehicle's "
+                        "parameters) flies too, and every controller gets its ratio to it (default: nominal)")
+    p.add_argument("--vehicles", type=int, metavar="N", help="also N vehicles drawn within --spread P %% of nominal "
+                   "(every physical parameter, and a CG offset up to P %% of the arm)")
+    p.add_argument("--spread", type=float, metavar="P", help="the family's spread, %% (with --vehicles)")
+    p.add_argument("--vehicle-seed", type=seed_arg, default=0, metavar="S", help="the family's seed (default 0)")
     p.add_argument("--n", type=int, default=100, metavar="N", help="number of trajectories (default 100)")
     p.add_argument("--duration", type=positive_arg, default=30.0, metavar="S", help="seconds per flight (default 30)")
     p.add_argument("--plant", choices=("both", "nominal", "challenged"), default="both", help="default both")
@@ -302,8 +355,9 @@ def register(sub) -> None:
     p.add_argument("--out", metavar="DIR", help="model directory (default build/models/<what>-<arch>, "
                    "<what>-<arch>-logs with --logs)")
     p.add_argument("--targets", choices=("labels", "structured"), default=None,
-                   help="labels (default): the exact a and G; structured: only x_bar_ddot = a + G v "
-                        "(the default with --logs)")
+                   help="labels: the nominal model's a and G (the default for data flown on the nominal "
+                        "vehicle); structured: only the measured x_bar_ddot = a + G v (the default with --logs and "
+                        "for data collected with --vehicle on another vehicle)")
     p.add_argument("--inputs", choices=("wrap", "paper"), default=None,
                    help="train pdp: the nets' inputs. wrap (default): the G-net takes psi as sin psi, cos psi, so it "
                         "is periodic in yaw as G is; paper: the state itself, as the paper (psi raw, the G-net "

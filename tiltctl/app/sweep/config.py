@@ -76,6 +76,7 @@ class Config:
     servo_rate: tuple | None = None
     actuation_mode: str = "bias"
     grid: tuple | None = None        # ((axis, (values...)), ...): tiltctl.app.sweep.grid
+    vehicle: dict | None = None      # the vehicle every flight flies (tiltctl.vehicle.vehicles.Vehicle.record()); None: nominal
 
     def key(self) -> dict:
         d = dataclasses.asdict(self)
@@ -83,6 +84,8 @@ class Config:
         d.pop("model")
         if d["grid"] is None:        # a seed sweep's settings as before grids existed: old files resume
             d.pop("grid")
+        if d["vehicle"] is None:     # likewise before vehicles
+            d.pop("vehicle")
         return json.loads(json.dumps(d))
 
 
@@ -182,7 +185,8 @@ def base_spec(cfg: Config) -> dict:
     spec = {"level": cfg.level, "controller": cfg.controller, "net": cfg.net, "maneuver": int(cfg.maneuver),
             "duration": float(cfg.duration), "challenges": list(cfg.challenges), "wind": cfg.wind,
             "servo_rate": cfg.servo_rate, "actuation_mode": cfg.actuation_mode,
-            "grid": None if cfg.grid is None else [[name, list(v)] for name, v in cfg.grid]}
+            "grid": None if cfg.grid is None else [[name, list(v)] for name, v in cfg.grid],
+            "vehicle": cfg.vehicle}
     spec["label"] = cfg.controller if cfg.controller == "smc" else f"{cfg.controller}-{cfg.net or 'lstm'}"
     if cfg.controller != "smc":
         spec["model_files"] = _model_files(cfg)

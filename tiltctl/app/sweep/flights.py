@@ -96,7 +96,11 @@ def _sil_controller(spec: dict):
 
 def _challenges(spec: dict):
     from tiltctl.vehicle.plant import Challenges
-    return Challenges.parse(",".join(spec["challenges"]) or None, actuation_mode=spec.get("actuation_mode", "bias"))
+    from tiltctl.vehicle.vehicles import Vehicle, from_dict
+    rec = spec.get("vehicle")
+    vehicle = None if rec is None else Vehicle(rec["name"], from_dict(rec["params"], "sweep spec"), rec["source"])
+    return Challenges.parse(",".join(spec["challenges"]) or None, actuation_mode=spec.get("actuation_mode", "bias"),
+                            vehicle=vehicle)
 
 
 def _row(spec: dict, seed: int, values: dict, m: dict, wall: float, task_wall: float, n: int,

@@ -1,0 +1,166 @@
+"""The vehicle as an input (tiltctl/vehicle/vehicles.py, --vehicle): files, names, families, and every
+command that flies a plant flying it, with the controller's model left nominal."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from tiltctl.learning import dataset
+from tiltctl.vehicle import sim, trajectory, vehicles
+from tiltctl.vehicle.params import NOMINAL, VehicleParams, challenged
+from tiltctl.vehicle.plant import Challenges, Plant
+
+TILTCTL = [sys.executable, "-m", "tiltctl"]
+
+
+def run(*args):
+    proc = subprocess.run([*TILTCTL, *args], capture_output=True, text=True)
+    assert "Traceback" not in proc.stderr, proc.stderr
+    return proc
+
+
+def test_a_vehicle_file_round_trips(tmp_path):
+    v = vehicles.Vehicle("heavy", NOMINAL.replace(m=1.3, Izz=0.02, e=-0.01, layout="x"), "test")
+    path = vehicles.write(v, tmp_path / "heavy.json")
+    back = vehicles.load(path)
+    assert back.params == v.params and back.name == "heavy"
+    # a partial file: the rest nominal; a Vehicle.record() is read back too
+    (tmp_path / "part.json").write_text('{"m": 1.2}')
+    assert vehicles.load(tmp_path / "part.json").params == NOMINAL.replace(m=1.2)
+    (tmp_path / "rec.json").write_text(json.dumps(v.record()))
+    assert vehicles.load(tmp_path / "rec.json").params == v.params
+
+
+@pytest.mark.parametrize("text,field", [('{"mass": 1.0}', "'mass'"), ('{"m": -1}', "'m'"), ('{"m": "1"}', "'m'"),
+                                        ('{"Ixx": 0}', "'Ixx'"), ('{"e": NaN}', "'e'"), ('{"layout": "h"}', "'layout'"),
+                                        ('{"kf": true}', "'kf'"), ('[1, 2]', "JSON object"), ('{"m": ', "JSON")])
+def test_bad_vehicle_files_exit_2_naming_the_field(tmp_path, text, field):
+    f = tmp_path / "bad.json"
+    f.write_text(text)
+    proc = run("simulate", "--duration", "0.01", "--vehicle", str(f))
+    assert proc.returncode == 2, proc.stderr
+    assert field in proc.stderr and str(f) in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_a_missing_file_or_unknown_name_exits_2(tmp_path):
+    for arg in (str(tmp_path / "none.json"), "papr"):
+        proc = run("simulate", "--duration", "0.01", "--vehicle", arg)
+        assert proc.returncode == 2 and arg in proc.stderr
+
+
+def test_named_vehicles_are_the_papers_changes_at_a_scale():
+    assert vehicles.named("nominal").params == NOMINAL
+    assert vehicles.named("paper").params == challenged(NOMINAL)
+    assert vehicles.named("paper-x0").params == NOMINAL
+    two = vehicles.named("paper-x2").params
+    full = challenged(NOMINAL)
+    for f in VehicleParams.VECTOR_FIELDS:
+        assert getattr(two, f) == pytest.approx(2 * getattr(full, f) - getattr(NOMINAL, f), rel=1e-12)
+
+
+def test_a_family_is_seeded_and_within_its_spread():
+    fam = vehicles.family(20, 20.0, seed=3)
+    assert [v.params for v in fam] == [v.params for v in vehicles.family(20, 20.0, seed=3)]
+    assert fam[:5] == vehicles.family(5, 20.0, seed=3)             # vehicle k does not depend on n
+    assert fam[0].params != vehicles.family(1, 20.0, seed=4)[0].params
+    for v in fam:
+        for f in vehicles.SPREAD_FIELDS:
+            assert abs(getattr(v.params, f) / getattr(NOMINAL, f) - 1) <= 0.2
+        assert abs(v.params.e) <= 0.2 * NOMINAL.l
+    assert len({v.params.m for v in fam}) == 20
+    with pytest.raises(vehicles.VehicleError):
+        vehicles.family(0, 10.0)
+
+
+def test_the_plant_flies_the_vehicle_and_the_challenges_act_on_it():
+    heavy = vehicles.Vehicle("heavy", NOMINAL.replace(m=1.2), "test")
+    assert Plant(Challenges(vehicle=heavy), [1]).params == heavy.params
+    assert Plant(Challenges(), [1]).params == NOMINAL
+    assert Plant(Challenges(params=True, vehicle=heavy), [1]).params == challenged(heavy.params)
+
+
+def test_on_another_vehicle_the_nominal_smc_loses_and_the_oracle_wins_it_back():
+    """The room a learned model has: on the paper's vehicle the nominal-model SMC tracks worse than on
+    the nominal one, and the SMC told the vehicle's parameters tracks better than the nominal SMC."""
+    from tiltctl.control.smc import SMC
+    paper = vehicles.named("paper")
+    traj = [trajectory.maneuver(5)]
+    nom, _ = sim.simulate(SMC(), traj, [1], 3.0, Challenges(), log_every=10 ** 9)
+    mis, _ = sim.simulate(SMC(), traj, [1], 3.0, Challenges(vehicle=paper), log_every=10 ** 9)
+    orc, _ = sim.simulate(SMC(params=paper.params), traj, [1], 3.0, Challenges(vehicle=paper), log_every=10 ** 9)
+    assert mis[0].tt_mae > 1.2 * nom[0].tt_mae
+    assert orc[0].tt_mae < 0.9 * mis[0].tt_mae
+
+
+def test_simulate_reports_the_vehicle_and_the_oracle():
+    proc = run("simulate", "--duration", "0.5", "--vehicle", "paper", "--model-params", "paper", "--json", "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout.splitlines()[-1])
+    assert out["vehicle"]["name"] == "paper" and out["model_params"]["params"]["m"] == pytest.approx(1.05)
+    proc = run("simulate", "--duration", "0.5", "--controller", "direct", "--model-params", "paper")
+    assert proc.returncode == 2 and "--model-params" in proc.stderr
+
+
+def test_collect_records_the_vehicle_and_training_defaults_to_what_was_measured(tmp_path):
+    data = tmp_path / "data"
+    proc = run("collect", "--flights", "3", "--duration", "1", "--vehicle", "paper-x2", "--out", str(data), "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    ds = dataset.load(data)
+    assert ds.meta["vehicle"]["name"] == "paper-x2" and dataset.from_vehicle(ds.meta)
+    assert ds.meta["vehicle"]["params"] == vehicles.named("paper-x2").params.to_dict()
+    # what the vehicle measured is not what the nominal model labels
+    a_g = ds.arrays["a"] + np.einsum("nkj,nj->nk", ds.arrays["G"], ds.arrays["v"])
+    assert np.abs(a_g - ds.arrays["xbar_ddot"]).max() > 0.1
+    model = tmp_path / "model"
+    proc = run("train", "pdp", "--arch", "mlp", "--data", str(data), "--out", str(model), "--quick", "--json",
+               "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    meta = json.loads((model / "model.json").read_text())
+    assert meta["config"]["targets"] == "structured" and meta["vehicle"]["name"] == "paper-x2"
+
+
+def test_log_flights_on_a_vehicle_write_every_format_and_train_as_unknown(tmp_path):
+    out = tmp_path / "logs"
+    proc = run("log-flights", "--vehicle", "paper", "--flights", "2", "--duration", "2", "--format", "tlog,ulg,bin",
+               "--out", str(out), "--json", "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    assert sorted(p.name for p in out.iterdir()) == [f"flight_00{i}.{f}" for i in (1, 2) for f in ("bin", "tlog", "ulg")]
+    model = tmp_path / "model"
+    proc = run("train", "pdp", "--arch", "mlp", "--logs", str(out / "flight_001.ulg"), str(out / "flight_002.bin"),
+               "--out", str(model), "--quick", "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads((model / "model.json").read_text())["vehicle"] == "unknown"
+    assert run("log-flights", "--format", "csv", "--out", str(out)).returncode == 2
+
+
+def test_evaluate_flies_the_vehicles_with_an_oracle_each(tmp_path):
+    proc = run("evaluate", "--n", "2", "--duration", "1", "--model", "x=" + str(tmp_path), "--no-progress")
+    assert proc.returncode == 2          # not a model directory: the flags are checked first
+    ctl = tmp_path / "ctl.json"
+    ctl.write_text(json.dumps({"groups": [{"name": "exact", "models": {}}], "vehicles": ["paper"]}))
+    proc = run("evaluate", "--controllers", str(ctl), "--n", "2", "--duration", "1", "--plant", "nominal",
+               "--vehicles", "2", "--spread", "10", "--json", "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout.splitlines()[-1])
+    assert [v["name"] for v in out["vehicles"]] == ["paper", "family0-0", "family0-1"]
+    rows = {(r["plant"], r["controller"]): r for r in out["table"]}
+    assert rows[("paper nominal", "oracle")]["n"] == 2
+    assert rows[("paper nominal", "smc")]["median_ratio_to_oracle"] > 1.0
+    pooled = {r["controller"]: r for r in out["pooled"]}
+    assert pooled["smc"]["n"] == 6 and pooled["oracle"]["n"] == 6
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"groups": [{"name": "exact", "models": {}}], "vehicles": ["nope"]}))
+    proc = run("evaluate", "--controllers", str(bad), "--n", "1", "--duration", "1")
+    assert proc.returncode == 2 and "vehicles[0]" in proc.stderr
+
+
+def test_sweep_records_the_vehicle(tmp_path):
+    out = tmp_path / "s.parquet"
+    proc = run("sweep", "--seeds", "2", "--duration", "0.5", "--vehicle", "paper", "--challenge", "none",
+               "--out", str(out), "--json", "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    from tiltctl.app.sweep.results import read_results
+    rows, meta = read_results(out)
+    assert meta["vehicle"]["name"] == "paper" and len(rows) == 2
