@@ -207,3 +207,12 @@ def test_summarize_counts_and_the_verdict_list():
     all_div = evaluate.summarize(rows([1.0], [True]), rows([1.0], [True]))
     assert all_div["median_ratio_to_smc"] is None and all_div["diverged_where_smc_did_not"] == []
     assert evaluate.outside_steps({"2": 3, "-4": 5, "0": 100, "1": 7, "-1": 2}) == 8
+    assert evaluate.outside_steps({"2": 3}) == 3 and evaluate.outside_steps({"0": 9}) == 0
+    # a flight of one step, outside, and one of none (diverged at once): shares of the steps flown
+    short = evaluate.summarize([{"tt_mae": 1.0, "diverged": False, "steps": 1, "outside_envelope_steps": 1},
+                                {"tt_mae": 1.0, "diverged": True, "steps": 0, "outside_envelope_steps": 0}])
+    assert short["outside_envelope_fraction"] == 1.0 and short["median_outside_envelope_fraction"] == 0.5
+    one = evaluate.summarize([{"tt_mae": 1.0, "diverged": False, "steps": 1, "outside_envelope_steps": 1}])
+    assert one["outside_envelope_fraction"] == 1.0
+    none = evaluate.summarize([{"tt_mae": 1.0, "diverged": True, "steps": 0, "outside_envelope_steps": 0}])
+    assert none["outside_envelope_fraction"] == 0.0 and none["flights_outside_envelope"] == 0

@@ -126,6 +126,7 @@ def test_sil_has_no_bit_exact_verdict(exact, capsys, monkeypatch):
                           "--no-progress"], capsys, monkeypatch)
     assert code == 0 and r["bit_exact"] is None and r["mismatches"] is None
     assert r["verdict"]["holds"] is True and r["sil_vs_mil_tt_mae_rel"] <= 0.01
+    assert r["sil_vs_mil_tt_mae_rel"] == abs(r["tt_mae"] - r["mil_tt_mae"]) / r["mil_tt_mae"] > 0
 
 
 @pytest.mark.parametrize("target, rate, seed, steps", [
@@ -212,10 +213,10 @@ class _Design:
         from types import SimpleNamespace
         self.u, self.status, self.stateful = u, status, stateful
         self.source = SimpleNamespace(envelope=envelope)
-        self.at, self.calls = 0, []
+        self.at, self.calls, self.resets = 0, [], []
 
     def reset(self, batch=1):
-        pass
+        self.resets.append(batch)
 
     def command(self, x, ref):
         k, n = self.at, x.shape[0]
@@ -260,6 +261,7 @@ def test_command_difference_counts_each_row(stateful):
     design = _Design(u, np.array(PY_STATUS, np.int32), _box(), stateful=stateful)
     cd = command_difference(design, maneuver(1), res)
     assert design.calls == ([1] * 8 if stateful else [8])
+    assert design.resets == ([1] if stateful else [1, 8])         # a stateful design keeps its state
     assert cd["status_mismatches"] == 6                      # steps 1, 2, 3, 5, 6, 7
     assert cd["safe_output_mismatches"] == 3                 # steps 3, 6, 7
     assert cd["outside_envelope_steps_python"] == 4          # steps 1, 2, 3, 7
@@ -321,8 +323,8 @@ def test_link_verdict_each_row_alone():
              "the target counted 5 steps outside the envelope (TILT_STATUS), its replies 6"),
             ({"faults_match": False, "fault_accounting": {"mismatched": ["resends", "target_repeats"]}},
              "fault accounting does not match: rows resends, target_repeats"),
-            ({"realtime": {"deadline_misses": 3, "max_deadline_misses": 2, "period_ms": 1.0}},
-             "3 deadline misses at 1000 Hz (limit 2)")]
+            ({"realtime": {"deadline_misses": 3, "max_deadline_misses": 2, "period_ms": 2.0}},
+             "3 deadline misses at 500 Hz (limit 2)")]
     for bad, want in rows:
         assert link_verdict({**ok, **bad}) == [want]
     r = with_verdict_of({}, ["x"])
