@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 APT_PACKAGES := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm clang libclang-rt-14-dev llvm-14 cppcheck valgrind cmake
 APT_TOOLS    := arm-none-eabi-gcc qemu-system-arm clang llvm-cov-14 llvm-profdata-14 cppcheck valgrind cmake
 
-.PHONY: setup system reproduce test bench fuzz clean
+.PHONY: setup system reproduce test bench fuzz mutants clean
 
 setup: system $(STAMP)
 
@@ -39,6 +39,14 @@ bench: setup
 FUZZ_SECONDS ?= 600
 fuzz: setup
 	nice -n 10 $(VENV)/bin/python firmware_c/fuzz/build_fuzz.py run --seconds $(FUZZ_SECONDS)
+
+# Mutation testing of the verdict functions (not part of `make test`; about 40 min on 2 cores):
+# tests/mutants/targets.toml says what is mutated and which tests must catch it; exit status 1 when a
+# mutant survives that tests/mutants/equivalent.toml does not explain (README, "Mutation testing").
+mutants: setup
+	@test $(VENV)/.mutants-installed -nt pyproject.toml || { $(VENV)/bin/pip install -q \
+	  --disable-pip-version-check -e '.[test,mutants]' && touch $(VENV)/.mutants-installed; }
+	nice -n 10 $(VENV)/bin/python tests/mutants/run.py
 
 clean:
 	rm -rf build
