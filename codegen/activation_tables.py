@@ -128,7 +128,10 @@ def _weighted_lstsq(cols: list, y: np.ndarray, ww: np.ndarray) -> list:
     gram = wc[:, None, :] * wc[None, :, :]
     rhs = wc * (y * ww)
     n = len(cols)
-    m = [[math.fsum(gram[j, k].tolist()) for k in range(n)] for j in range(n)]
+    m = [[0.0] * n for _ in range(n)]
+    for j in range(n):
+        for k in range(j, n):
+            m[j][k] = m[k][j] = math.fsum(gram[j, k].tolist())
     return _solve(m, [math.fsum(rhs[j].tolist()) for j in range(n)])
 
 
@@ -237,25 +240,37 @@ def _bit_range(a: int, b: int, n: int) -> np.ndarray:
     (linspace is elementwise multiply and add: correctly rounded, the same on every CPU)."""
     if b - a <= n:
         return np.arange(a, b, dtype=np.uint64).astype(np.uint32)
-    return np.unique(np.linspace(a, b - 1, n).round().astype(np.uint64)).astype(np.uint32)
+    v = np.linspace(a, b - 1, n).round().astype(np.uint64)       # non-decreasing: duplicates are neighbours
+    return v[np.r_[True, v[1:] != v[:-1]]].astype(np.uint32)
 
 
 class _MaxUlp:
     """max ulp_error(y, ref) for many y against one finite ref: ulp(ref) is a power of two, so
     |y - ref| * (1 / ulp) is the same float as ulp_error's |y - ref| / ulp, computed once."""
 
-    def __init__(self, ref: np.ndarray):
+    def __init__(self, ref: np.ndarray, t: np.ndarray):
         self.ref = np.asarray(ref, dtype=np.float64)
         self.inv_ulp = np.ldexp(1.0, 23 - np.maximum(np.frexp(self.ref)[1] - 1, -126))
+        self.t = t
 
-    def __call__(self, c32: list, t: np.ndarray) -> float:
-        return float((np.abs(horner_f32(c32, t).astype(np.float64) - self.ref) * self.inv_ulp).max())
+    def errors(self, c32: list, at=slice(None)) -> np.ndarray:
+        return np.abs(horner_f32(c32, self.t[at]).astype(np.float64) - self.ref[at]) * self.inv_ulp[at]
+
+
+_PROBE = 512       # the current best's worst points, where a candidate is tried first
 
 
 def _nudge(c32: list, t: np.ndarray, ref: np.ndarray, free=(0, 1, 2)) -> list:
-    """Coordinate search over the coefficients ``free`` (+-1..3 ulp) for the lowest max ulp error on (t, ref)."""
-    max_ulp = _MaxUlp(ref)
-    best_err, best = max_ulp(c32, t), list(c32)
+    """Coordinate search over the coefficients ``free`` (+-1..3 ulp) for the lowest max ulp error on
+    (t, ref). A candidate is first evaluated on the current best's _PROBE worst points: its max there
+    is a lower bound of its max everywhere, so when that already fails to improve, it is rejected
+    without the full evaluation (the same decisions as evaluating every point)."""
+    meter = _MaxUlp(ref, t)
+
+    def probe_of(err):
+        return np.argpartition(err, len(err) - _PROBE)[-_PROBE:] if len(err) > _PROBE else slice(None)
+    err = meter.errors(c32)
+    best_err, best, probe = float(err.max()), list(c32), probe_of(err)
     for _ in range(3):
         improved = False
         for j in free:
@@ -265,9 +280,12 @@ def _nudge(c32: list, t: np.ndarray, ref: np.ndarray, free=(0, 1, 2)) -> list:
                 for _ in range(abs(steps)):
                     v = np.nextafter(v, np.float32(np.inf if steps > 0 else -np.inf))
                 cand[j] = v
-                e = max_ulp(cand, t)
+                if float(meter.errors(cand, probe).max()) >= best_err - 1e-9:
+                    continue
+                err = meter.errors(cand)
+                e = float(err.max())
                 if e < best_err - 1e-9:
-                    best_err, best, improved = e, cand, True
+                    best_err, best, improved, probe = e, cand, True, probe_of(err)
         if not improved:
             break
     return best

@@ -69,3 +69,41 @@ def test_check_baseline_exit_status_is_its_verdict(baseline, monkeypatch, capsys
     assert cli.main(["bench", "--check-baseline", "--json", "--no-progress"]) == 1
     doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert doc["baseline_ok"] is False and any(p.startswith(key) for p in doc["baseline_differences"])
+
+
+SEEDED_NET_HASH_PY = """
+import hashlib, sys
+from tiltctl.app.benchmarks import nn_bench
+out = []
+for arch, which in nn_bench.NETS:
+    net = nn_bench.make_net(arch, which)
+    out.append(hashlib.sha256(b"".join(v.detach().numpy().tobytes() for v in net.state_dict().values())).hexdigest())
+print(" ".join(out))
+"""
+
+
+def test_the_seeded_nets_are_the_same_under_every_kernel_dispatch():
+    """The bench's seeded nets (whose C bytes and instruction counts the baseline commits) come out
+    bit-identical under torch's default and AVX2 kernels (ATEN_CPU_CAPABILITY) and numpy's SIMD
+    dispatch off: torch.randn and its mean/std reductions gave other bits under the two (seen here
+    with the former make_net)."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+    flags = Path("/proc/cpuinfo").read_text() if Path("/proc/cpuinfo").is_file() else ""
+    envs = [{"NPY_DISABLE_CPU_FEATURES": " ".join(f for f in __cpu_dispatch__ if __cpu_features__.get(f)),
+             "ATEN_CPU_CAPABILITY": "default"},
+            {"ATEN_CPU_CAPABILITY": "avx2" if " avx2" in flags else "default"}]
+    repo = Path(bench.__file__).resolve().parents[2]
+    got = []
+    for env in envs:
+        full = {k: v for k, v in os.environ.items() if k not in ("ATEN_CPU_CAPABILITY", "NPY_DISABLE_CPU_FEATURES")}
+        full.update(env, PYTHONPATH=str(repo))
+        proc = subprocess.run([sys.executable, "-c", SEEDED_NET_HASH_PY], env=full, capture_output=True, text=True,
+                              timeout=300)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        got.append(proc.stdout.split())
+    assert all(g == got[0] for g in got), dict(zip(map(str, envs), got))

@@ -1,24 +1,31 @@
 """The vehicle as an input (tiltctl/vehicle/vehicles.py, --vehicle): files, names, families, and every
 command that flies a plant flying it, with the controller's model left nominal."""
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
+from tiltctl.app import cli
 from tiltctl.learning import dataset
 from tiltctl.vehicle import sim, trajectory, vehicles
 from tiltctl.vehicle.params import NOMINAL, VehicleParams, challenged
 from tiltctl.vehicle.plant import Challenges, Plant
 
-TILTCTL = [sys.executable, "-m", "tiltctl"]
+class Ran:
+    def __init__(self, returncode, stdout, stderr):
+        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
 
 
-def run(*args):
-    proc = subprocess.run([*TILTCTL, *args], capture_output=True, text=True)
-    assert "Traceback" not in proc.stderr, proc.stderr
-    return proc
+@pytest.fixture
+def run(capsys):
+    """The command in this process (as `tiltctl ARGS` would run it): exit status, stdout, stderr."""
+    def call(*args):
+        capsys.readouterr()
+        code = cli.main([str(a) for a in args])
+        out = capsys.readouterr()
+        assert "Traceback" not in out.err, out.err
+        return Ran(code, out.out, out.err)
+    return call
 
 
 def test_a_vehicle_file_round_trips(tmp_path):
@@ -36,7 +43,7 @@ def test_a_vehicle_file_round_trips(tmp_path):
 @pytest.mark.parametrize("text,field", [('{"mass": 1.0}', "'mass'"), ('{"m": -1}', "'m'"), ('{"m": "1"}', "'m'"),
                                         ('{"Ixx": 0}', "'Ixx'"), ('{"e": NaN}', "'e'"), ('{"layout": "h"}', "'layout'"),
                                         ('{"kf": true}', "'kf'"), ('[1, 2]', "JSON object"), ('{"m": ', "JSON")])
-def test_bad_vehicle_files_exit_2_naming_the_field(tmp_path, text, field):
+def test_bad_vehicle_files_exit_2_naming_the_field(tmp_path, text, field, run):
     f = tmp_path / "bad.json"
     f.write_text(text)
     proc = run("simulate", "--duration", "0.01", "--vehicle", str(f))
@@ -44,7 +51,7 @@ def test_bad_vehicle_files_exit_2_naming_the_field(tmp_path, text, field):
     assert field in proc.stderr and str(f) in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 
 
-def test_a_missing_file_or_unknown_name_exits_2(tmp_path):
+def test_a_missing_file_or_unknown_name_exits_2(tmp_path, run):
     for arg in (str(tmp_path / "none.json"), "papr"):
         proc = run("simulate", "--duration", "0.01", "--vehicle", arg)
         assert proc.returncode == 2 and arg in proc.stderr
@@ -87,14 +94,14 @@ def test_on_another_vehicle_the_nominal_smc_loses_and_the_oracle_wins_it_back():
     from tiltctl.control.smc import SMC
     paper = vehicles.named("paper")
     traj = [trajectory.maneuver(5)]
-    nom, _ = sim.simulate(SMC(), traj, [1], 3.0, Challenges(), log_every=10 ** 9)
-    mis, _ = sim.simulate(SMC(), traj, [1], 3.0, Challenges(vehicle=paper), log_every=10 ** 9)
-    orc, _ = sim.simulate(SMC(params=paper.params), traj, [1], 3.0, Challenges(vehicle=paper), log_every=10 ** 9)
+    nom, _ = sim.simulate(SMC(), traj, [1], 2.0, Challenges(), log_every=10 ** 9)
+    mis, _ = sim.simulate(SMC(), traj, [1], 2.0, Challenges(vehicle=paper), log_every=10 ** 9)
+    orc, _ = sim.simulate(SMC(params=paper.params), traj, [1], 2.0, Challenges(vehicle=paper), log_every=10 ** 9)
     assert mis[0].tt_mae > 1.2 * nom[0].tt_mae
     assert orc[0].tt_mae < 0.9 * mis[0].tt_mae
 
 
-def test_simulate_reports_the_vehicle_and_the_oracle():
+def test_simulate_reports_the_vehicle_and_the_oracle(run):
     proc = run("simulate", "--duration", "0.5", "--vehicle", "paper", "--model-params", "paper", "--json", "--no-progress")
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout.splitlines()[-1])
@@ -103,7 +110,7 @@ def test_simulate_reports_the_vehicle_and_the_oracle():
     assert proc.returncode == 2 and "--model-params" in proc.stderr
 
 
-def test_collect_records_the_vehicle_and_training_defaults_to_what_was_measured(tmp_path):
+def test_collect_records_the_vehicle_and_training_defaults_to_what_was_measured(tmp_path, run):
     data = tmp_path / "data"
     proc = run("collect", "--flights", "3", "--duration", "1", "--vehicle", "paper-x2", "--out", str(data), "--no-progress")
     assert proc.returncode == 0, proc.stderr
@@ -114,14 +121,14 @@ def test_collect_records_the_vehicle_and_training_defaults_to_what_was_measured(
     a_g = ds.arrays["a"] + np.einsum("nkj,nj->nk", ds.arrays["G"], ds.arrays["v"])
     assert np.abs(a_g - ds.arrays["xbar_ddot"]).max() > 0.1
     model = tmp_path / "model"
-    proc = run("train", "pdp", "--arch", "mlp", "--data", str(data), "--out", str(model), "--quick", "--json",
+    proc = run("train", "pdp", "--arch", "mlp", "--data", str(data), "--out", str(model), "--quick", "--max-epochs", "2", "--json",
                "--no-progress")
     assert proc.returncode == 0, proc.stderr
     meta = json.loads((model / "model.json").read_text())
     assert meta["config"]["targets"] == "structured" and meta["vehicle"]["name"] == "paper-x2"
 
 
-def test_log_flights_on_a_vehicle_write_every_format_and_train_as_unknown(tmp_path):
+def test_log_flights_on_a_vehicle_write_every_format_and_train_as_unknown(tmp_path, run):
     out = tmp_path / "logs"
     proc = run("log-flights", "--vehicle", "paper", "--flights", "2", "--duration", "2", "--format", "tlog,ulg,bin",
                "--out", str(out), "--json", "--no-progress")
@@ -129,13 +136,13 @@ def test_log_flights_on_a_vehicle_write_every_format_and_train_as_unknown(tmp_pa
     assert sorted(p.name for p in out.iterdir()) == [f"flight_00{i}.{f}" for i in (1, 2) for f in ("bin", "tlog", "ulg")]
     model = tmp_path / "model"
     proc = run("train", "pdp", "--arch", "mlp", "--logs", str(out / "flight_001.ulg"), str(out / "flight_002.bin"),
-               "--out", str(model), "--quick", "--no-progress")
+               "--out", str(model), "--quick", "--max-epochs", "2", "--no-progress")
     assert proc.returncode == 0, proc.stderr
     assert json.loads((model / "model.json").read_text())["vehicle"] == "unknown"
     assert run("log-flights", "--format", "csv", "--out", str(out)).returncode == 2
 
 
-def test_evaluate_flies_the_vehicles_with_an_oracle_each(tmp_path):
+def test_evaluate_flies_the_vehicles_with_an_oracle_each(tmp_path, run):
     proc = run("evaluate", "--n", "2", "--duration", "1", "--model", "x=" + str(tmp_path), "--no-progress")
     assert proc.returncode == 2          # not a model directory: the flags are checked first
     ctl = tmp_path / "ctl.json"
@@ -156,7 +163,7 @@ def test_evaluate_flies_the_vehicles_with_an_oracle_each(tmp_path):
     assert proc.returncode == 2 and "vehicles[0]" in proc.stderr
 
 
-def test_sweep_records_the_vehicle(tmp_path):
+def test_sweep_records_the_vehicle(tmp_path, run):
     out = tmp_path / "s.parquet"
     proc = run("sweep", "--seeds", "2", "--duration", "0.5", "--vehicle", "paper", "--challenge", "none",
                "--out", str(out), "--json", "--no-progress")

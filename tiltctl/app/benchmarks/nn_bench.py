@@ -46,11 +46,27 @@ SEED = 0
 
 
 def make_net(arch: str, which: str, seed: int = SEED):
-    torch.manual_seed(seed)
+    """A seeded untrained net whose every number comes from numpy's PCG64 uniform draws (exact
+    integer-to-double conversions, then one multiply and add each): the same weights and scaling on
+    any CPU, which torch's init, randn and mean/std reductions (SIMD-dispatched) do not promise, so the
+    bench's committed figures of this net (its C's bytes, its instruction counts) hold everywhere.
+    Weights uniform within +-1/sqrt(fan_in) (torch's default bound); scaling: input means in
+    [-0.3, 0.5], spreads [0.2, 0.6]; output means [-4, 2], spreads [1, 5]; ignored inputs as
+    set_input_scaling leaves them."""
+    from tiltctl.learning.nets import IGNORED_INPUT_STD
+    rng = np.random.default_rng([seed, 0x7E57])
     net = make_pdp(arch, which)
-    x = torch.randn(2000, net.n_in, dtype=torch.float64) * 0.4 + 0.1
-    y = torch.randn(2000, net.n_out, dtype=torch.float64) * 3.0 - 1.0
-    net.set_scaling(x, y)
+    with torch.no_grad():
+        for p in net.parameters():
+            fan_in = p.shape[-1] if p.dim() > 1 else max(p.shape[0] // 4, 1)
+            bound = 1.0 / np.sqrt(float(fan_in))
+            p.copy_(torch.from_numpy(rng.uniform(-bound, bound, tuple(p.shape))).to(p.dtype))
+        net.x_mean.copy_(torch.from_numpy(rng.uniform(-0.3, 0.5, net.n_in)))
+        net.x_std.copy_(torch.from_numpy(rng.uniform(0.2, 0.6, net.n_in)))
+        net.y_mean.copy_(torch.from_numpy(rng.uniform(-4.0, 2.0, net.n_out)))
+        net.y_std.copy_(torch.from_numpy(rng.uniform(1.0, 5.0, net.n_out)))
+        for i in net.ignored_inputs:
+            net.x_mean[i], net.x_std[i] = 0.0, IGNORED_INPUT_STD
     return net.eval()
 
 
