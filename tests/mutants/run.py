@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import fcntl
 import json
 import os
 import re
@@ -268,13 +269,19 @@ def main(argv=None) -> int:
     if a.target and len(targets) != len(set(a.target)):
         print(f"unknown target in {a.target}: known {[t['name'] for t in cfg['target']]}")
         return 2
-    OUT.mkdir(parents=True, exist_ok=True)
-    copy_tree()
     if a.list:
         for t in targets:
-            lines = target_lines(TREE / t["module"], t)
+            lines = target_lines(REPO / t["module"], t)
             print(f"{t['name']}: {t['module']} lines {min(lines)}-{max(lines)} ({len(lines)}), tests: {' '.join(t['tests'])}")
         return 0
+    OUT.mkdir(parents=True, exist_ok=True)
+    lock = open(OUT / "lock", "w")
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        print(f"another make mutants is running on {TREE}")
+        return 2
+    copy_tree()
     t0 = time.perf_counter()
     results = [run_target(t, operators, cfg.get("timeout_min_s", 60)) for t in targets]
     audits = [] if a.no_audit or a.target else [run_audit(x) for x in cfg.get("audit", [])]
