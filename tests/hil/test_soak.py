@@ -146,6 +146,7 @@ def test_soak_status_only_mismatch_exit_1(exact, tmp_path, capsys, monkeypatch):
     assert code == 1 and r["bit_exact"] is False and r["faults_match"] is True
     assert r["mismatches"] == r["steps"] == 300                 # every step, and only its status
     assert r["status_counts"] == {"1": 300} and r["step_cost_max"] > 0       # the target's statuses and costs
+    assert r["steps_per_s"] == r["steps"] / r["wall_s"]
     assert r["first_mismatch"] == {"step": 0, "field": "status", "a": 1, "b": 0, "a_hex": "0x00000001",
                                    "b_hex": "0x00000000"}
     assert r["verdict"]["failed"] == ["not bit-exact vs SIL: 300 steps differ, first at step 0 (status)"]
