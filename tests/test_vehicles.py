@@ -85,7 +85,9 @@ def test_the_plant_flies_the_vehicle_and_the_challenges_act_on_it():
     heavy = vehicles.Vehicle("heavy", NOMINAL.replace(m=1.2), "test")
     assert Plant(Challenges(vehicle=heavy), [1]).params == heavy.params
     assert Plant(Challenges(), [1]).params == NOMINAL
-    assert Plant(Challenges(params=True, vehicle=heavy), [1]).params == challenged(heavy.params)
+    # the params challenge is the paper's change of the nominal vehicle: on a vehicle it stays off
+    both = Challenges.parse(None, all_on=True, vehicle=heavy)
+    assert Plant(both, [1]).params == heavy.params and "params" not in both.names and both.wind
 
 
 def test_on_another_vehicle_the_nominal_smc_loses_and_the_oracle_wins_it_back():
@@ -171,3 +173,25 @@ def test_sweep_records_the_vehicle(tmp_path, run):
     from tiltctl.app.sweep.results import read_results
     rows, meta = read_results(out)
     assert meta["vehicle"]["name"] == "paper" and len(rows) == 2
+
+
+def test_identify_learns_the_vehicle_from_its_flights_and_beats_the_nominal_smc(tmp_path, run):
+    """The learning route that pays: the nominal SMC's own flights on the paper's vehicle identify its
+    parameters (every ratio that acts, to 0.1 %), and the SMC told them tracks that vehicle better
+    than the nominal-model SMC, as the oracle does. Seen failing with the nominal model's labels
+    (a + G v) fitted in place of the measured accelerations."""
+    data, fitted = tmp_path / "data", tmp_path / "fitted.json"
+    assert run("collect", "--flights", "4", "--duration", "5", "--vehicle", "paper", "--out", data,
+               "--no-progress").returncode == 0
+    proc = run("identify", "--data", data, "--out", fitted, "--truth", "paper", "--json")
+    assert proc.returncode == 0, proc.stderr
+    got, truth = vehicles.load(fitted).params, vehicles.named("paper").params
+    for num, den in (("kf", "m"), ("km", "Izz"), ("kf", "Ixx"), ("kf", "Iyy")):
+        assert getattr(got, num) / getattr(got, den) == pytest.approx(getattr(truth, num) / getattr(truth, den), rel=1e-3)
+    assert got.e == pytest.approx(truth.e, abs=1e-4)
+    out = {}
+    for label, extra in (("nominal", []), ("identified", ["--model-params", fitted])):
+        proc = run("simulate", "--duration", "3", "--vehicle", "paper", *extra, "--json", "--no-progress")
+        out[label] = json.loads(proc.stdout.splitlines()[-1])["tt_mae"]
+    assert out["identified"] < 0.8 * out["nominal"], out
+    assert run("export", "--model", data, "--model-params", fitted).returncode == 2     # --exact only

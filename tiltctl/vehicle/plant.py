@@ -43,8 +43,13 @@ class Challenges:
     e_plant: float = 0.06                # m, unmodelled CG offset (c, option B)
     wind_t_on: float = 0.0               # s, wind step time (d)
     # The vehicle the plant is (tiltctl.vehicle.vehicles.Vehicle; None: the nominal one). The other
-    # challenges act on it (the params challenge perturbs it as it would the nominal vehicle).
+    # challenges act on it; the params challenge (the paper's changes to the nominal vehicle) is the
+    # vehicle's business then and stays off: stacked, "paper" would be the paper's changes twice.
     vehicle: "Vehicle | None" = None
+
+    def __post_init__(self):
+        if self.vehicle is not None and self.params:
+            object.__setattr__(self, "params", False)
 
     @classmethod
     def parse(cls, text: str | None, all_on: bool = False, **settings) -> "Challenges":
@@ -65,8 +70,9 @@ class Challenges:
         return [n for n in CHALLENGES if getattr(self, n.replace("-", "_"))]
 
     def plant_params(self, nominal: VehicleParams = NOMINAL) -> VehicleParams:
-        base = self.vehicle.params if self.vehicle is not None else nominal
-        return challenged(base, self.e_plant) if self.params else base
+        if self.vehicle is not None:
+            return self.vehicle.params
+        return challenged(nominal, self.e_plant) if self.params else nominal
 
     @property
     def vehicle_name(self) -> str:

@@ -181,8 +181,11 @@ def cmd_export(args) -> dict:
     out = Path(args.out) if args.out else build_path("gen", name)
     if args.exact and args.outside is not None:
         raise CliError("--outside applies to a PDP model (the exact-model controller has no envelope)")
+    if args.model_params and not args.exact:
+        raise CliError("--model-params applies to --exact (the exact model's C with those parameters)")
+    extra = {"params": vehicle_setup(args.model_params).params} if args.model_params else {}
     man = export(None if args.exact else args.model, out, exact=args.exact, kernel=args.kernel,
-                 gains_file=load_gains(args.gains), outside=args.outside or "fly")
+                 gains_file=load_gains(args.gains), outside=args.outside or "fly", **extra)
     if not args.exact and not man["envelope"]["checked"]:
         print(f"warning: {args.model}: {man['envelope']['reason']}; exported without an envelope check",
               file=sys.stderr)
@@ -373,6 +376,8 @@ def register(sub) -> None:
             "hashes). Files are written read-only; regenerating gives identical bytes.")
     p.add_argument("--model", metavar="DIR", help="trained PDP model directory")
     p.add_argument("--exact", action="store_true", help="the exact-model controller instead (no networks)")
+    p.add_argument("--model-params", metavar="FILE|NAME", help="--exact: the model's parameters from a vehicle file "
+                   "(e.g. `tiltctl identify`'s) or name instead of the nominal ones")
     p.add_argument("--kernel", choices=("fast", "reference"), default="fast",
                    help="the nets' C: fmaf chains, VLDM blocks and table activations (fast, default), or "
                         "the op-by-op kernel of before (reference)")

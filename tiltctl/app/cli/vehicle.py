@@ -1,5 +1,6 @@
-"""The vehicle commands: ``tiltctl log-flights`` (rehearse the flight-log route on a vehicle) and
-``tiltctl vehicle`` (write a named or drawn vehicle as a file, to edit or to pass to --vehicle)."""
+"""The vehicle commands: ``tiltctl log-flights`` (rehearse the flight-log route on a vehicle),
+``tiltctl identify`` (the vehicle's parameters learnt from a data set's flights) and ``tiltctl vehicle``
+(write a named or drawn vehicle as a file, to edit or to pass to --vehicle)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -49,6 +50,34 @@ def cmd_vehicle(args) -> dict:
     return {"files": [str(p) for p in paths], "vehicles": [v.record() for v in chosen]}
 
 
+def cmd_identify(args) -> dict:
+    from tiltctl.learning import dataset, identify
+    from tiltctl.vehicle import vehicles
+    from tiltctl.vehicle.params import NOMINAL
+    ds = dataset.load(args.data)
+    try:
+        fit = identify.identify(ds)
+    except identify.IdentifyError as exc:
+        raise CliError(f"--data {args.data}: {exc}") from None
+    name = Path(args.out).stem
+    path = vehicles.write(vehicles.Vehicle(name, fit.params, f"identified from {args.data}"), args.out)
+    truth = vehicle_setup(args.truth) if args.truth else None
+    rows = {f: {"nominal": getattr(NOMINAL, f), "fitted": getattr(fit.params, f),
+                **({"truth": getattr(truth.params, f)} if truth else {})} for f in identify.FREE}
+    if not args.json:
+        print(f"wrote {path}: {fit.samples} samples, {fit.iterations} Gauss-Newton iterations")
+        print(f"{'field':6s} {'nominal':>12s} {'fitted':>12s}" + (f" {'truth':>12s}" if truth else ""))
+        for f, r in rows.items():
+            print(f"{f:6s} {r['nominal']:12.5g} {r['fitted']:12.5g}" + (f" {r['truth']:12.5g}" if truth else ""))
+        print("rms residual per axis, nominal -> fitted: " + ", ".join(
+            f"{a:.3g} -> {b:.3g}" for a, b in zip(fit.rms_residual_nominal, fit.rms_residual)))
+        print(f"fly it: tiltctl simulate --controller smc --model-params {path} --vehicle ...; "
+              f"export it: tiltctl export --exact --model-params {path}")
+    return {"out": str(path), "samples": fit.samples, "iterations": fit.iterations, "fields": rows,
+            "rms_residual": fit.rms_residual, "rms_residual_nominal": fit.rms_residual_nominal,
+            "vehicle": ds.meta.get("vehicle", "unknown")}
+
+
 def register(sub) -> None:
     p = add_command(sub, "log-flights", cmd_log_flights, "fly the attitude-only controller on a vehicle and write flight logs",
                     "The flight-log route rehearsed: --flights flights of the attitude-only controller "
@@ -62,6 +91,15 @@ def register(sub) -> None:
     p.add_argument("--format", default="tlog", metavar="LIST", help="ulg, bin, tlog, comma-separated (default tlog)")
     p.add_argument("--seed", type=seed_arg, default=1, help="first flight's seed (default 1)")
     p.add_argument("--out", metavar="DIR", help="output folder (default build/logs/<vehicle>)")
+    p = add_command(sub, "identify", cmd_identify, "learn the vehicle's parameters from its flights",
+                    "Fit the model's physical parameters (kf, km, e, Ixx, Iyy, Izz; m, l and g stay nominal: only "
+                    "their ratios act) to the accelerations a data set's flights measured (tiltctl/learning/"
+                    "identify.py), from its flights without actuation errors, and write them as a vehicle file: "
+                    "`simulate --model-params FILE` flies the SMC on them, `export --exact --model-params FILE` "
+                    "compiles them into the exact controller's C.")
+    p.add_argument("--data", default=str(build_path("data")), metavar="DIR", help="the data set (default build/data)")
+    p.add_argument("--out", required=True, metavar="FILE", help="the vehicle file to write")
+    p.add_argument("--truth", metavar="FILE|NAME", help="a vehicle to print beside the fit (e.g. the one the data flew)")
     p = add_command(sub, "vehicle", cmd_vehicle, "write a vehicle file (a named vehicle, or a seeded family)",
                     "Write the parameters of --vehicle NAME (nominal, paper, paper-x<S>; or a file, checked) to "
                     "--out FILE, or a family of --family N vehicles within --spread P % of nominal (and a CG "
