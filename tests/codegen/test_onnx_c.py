@@ -56,18 +56,40 @@ ALL = [(a, w, False, k) for k in onnx_emit.KERNELS for a, w in NETS] + \
     [("lstm", w, True, k) for k in onnx_emit.KERNELS for w in ("a", "G")]
 
 
-@pytest.fixture(scope="module", params=ALL,
-                ids=lambda p: f"{p[0]}_{p[1]}" + ("_stateful" if p[2] else "") + f"-{p[3]}")
+# The G-nets of each kind and kernel: the emitter's code paths of every net (dense, LSTM, stateful
+# LSTM, both kernels) at the largest sizes; the slow whole-program checks (sanitizers, the self-test's
+# failing path, the measuring helper) run on these and not again on the a-nets' smaller copies.
+G_NETS = [p for p in ALL if p[1] == "G"]
+_BUILT: dict = {}
+
+
+def _ids(p):
+    return f"{p[0]}_{p[1]}" + ("_stateful" if p[2] else "") + f"-{p[3]}"
+
+
+def _built(param, tmp_path_factory):
+    if param not in _BUILT:                  # one build per net for both fixtures
+        arch, which, stateful, kernel = param
+        _BUILT[param] = Built(arch, which, stateful,
+                              tmp_path_factory.mktemp(f"{arch}_{which}_{int(stateful)}_{kernel}"), kernel)
+    return _BUILT[param]
+
+
+@pytest.fixture(scope="module", params=ALL, ids=_ids)
 def built(request, tmp_path_factory):
-    arch, which, stateful, kernel = request.param
-    return Built(arch, which, stateful, tmp_path_factory.mktemp(f"{arch}_{which}_{int(stateful)}_{kernel}"), kernel)
+    return _built(request.param, tmp_path_factory)
+
+
+@pytest.fixture(scope="module", params=G_NETS, ids=_ids)
+def built_g(request, tmp_path_factory):
+    return _built(request.param, tmp_path_factory)
 
 
 # ---------------------------------------------------------------- compile ----------------------
 
 def test_host_build_is_strict_clean(built, tmp_path):
-    # load_host_net already compiled with STRICT_WARNINGS (-Werror); also C11 and the header alone
-    for std in ("-std=c99", "-std=c11"):
+    # load_host_net already compiled with STRICT_WARNINGS (-Werror, C99); also C11 and the header alone
+    for std in ("-std=c11",):
         toolchain.run_compiler([toolchain.HOST_CC, "-O2", *toolchain.STRICT_WARNINGS, std,
                                 *toolchain.DETERMINISM, f"-I{built.dir}", f"-I{toolchain.FIRMWARE}",
                                 "-c", str(built.dir / f"tilt_nn_{built.ident}.c"), "-o",
@@ -226,7 +248,8 @@ def test_c_within_the_error_bound_derived_from_the_activations_ulp(built):
     assert np.all(np.abs(got - ort) <= bound + np.abs(ort - exact))
 
 
-def test_measure_helper_agrees(built, tmp_path):
+def test_measure_helper_agrees(built_g, tmp_path):
+    built = built_g
     err = onnx_measure.measure_c_vs_ort(built.data, built.name, built.xs[:200], tmp_path)
     assert err <= built.tol
     m = onnx_emit.manifest(built.data, built.name, max_abs_err_c_vs_ort=err)
@@ -245,7 +268,8 @@ def test_selftest_passes(built, tmp_path):
     assert subprocess.run([str(exe)]).returncode == 0
 
 
-def test_selftest_passes_under_sanitizers(built, tmp_path):
+def test_selftest_passes_under_sanitizers(built_g, tmp_path):
+    built = built_g
     exe = _build_selftest(built, tmp_path / "selftest_san",
                           ["-fsanitize=address,undefined", "-fno-sanitize-recover=all",
                            "-fno-omit-frame-pointer"])
@@ -253,7 +277,8 @@ def test_selftest_passes_under_sanitizers(built, tmp_path):
     assert proc.returncode == 0, proc.stderr
 
 
-def test_selftest_fails_on_a_wrong_golden_value(built, tmp_path):
+def test_selftest_fails_on_a_wrong_golden_value(built_g, tmp_path):
+    built = built_g
     text = built.selftest
     start = text.index("selftest_out[SELFTEST_N]")
     m = re.compile(r"(-?\d[\d.e+-]*)f").search(text, text.index("{", start))

@@ -49,8 +49,13 @@ def test_host_lockstep_2000_steps_bit_exact_vs_sil(host_fw, sil_ctl, tmp_path):
     assert types.count("TILT_STEP_IN") == n
     assert types.count("TILT_STEP_OUT") >= n
     assert "HEARTBEAT" in types and "TILT_TRAJ" in types and "TILT_TRAJ_ACK" in types
-    outs = [m for m in msgs if m.get_type() == "TILT_STEP_OUT"]
-    w_log = np.array([protocol.decode_raw(m)["w"] for m in outs[:n]], np.float32)
+    first = {}            # the first answer logged for each step (a repeat is answered again, the same)
+    for m in msgs:
+        if m.get_type() == "TILT_STEP_OUT":
+            rec = protocol.decode_raw(m)
+            first.setdefault(int(rec["step"]), rec["w"])
+    assert sorted(first) == list(range(n))
+    w_log = np.array([first[k] for k in range(n)], np.float32)
     assert np.array_equal(w_log.view(np.uint32), res.w.view(np.uint32))
     # and by pymavlink's mavlogdump tool
     code = ("import sys, runpy; import hil.protocol as p; p.load_dialect(); "

@@ -182,7 +182,7 @@ LOG_FORMATS = {"tlog": "pdp-lstm-logs", "ulg": "pdp-lstm-logs-ulg", "bin": "pdp-
 
 
 def _log_flights(ctx: Context) -> tuple:
-    return (3, 20.0) if ctx.quick else (6, 120.0)
+    return (3, 8.0) if ctx.quick else (6, 120.0)
 
 
 def part_log_flights(ctx: Context) -> dict:
@@ -273,7 +273,7 @@ def _gens(ctx: Context) -> dict:
 def _hil_dur(ctx: Context) -> float:
     """HIL flight time of every level and board, nominal and challenged: 20 s (the QEMU boards run
     their semihosting link in lockstep, about 3,000 steps/s)."""
-    return 2.0 if ctx.quick else 20.0
+    return 1.0 if ctx.quick else 20.0
 
 
 def part_export(ctx: Context) -> dict:

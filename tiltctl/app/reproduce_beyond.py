@@ -52,7 +52,7 @@ def _eval_config(ctx: Context, models: dict, n: int | None = None, duration: flo
     groups = (() if group is None else
               (evaluate.Group(group, dirs, slew_dps=0.0, judged=False) if group == OLD else evaluate.Group(group, dirs),))
     return evaluate.Config(models=() if groups else dirs, groups=groups,
-                           n=n or (4 if ctx.quick else 12), duration=duration or (3.0 if ctx.quick else 20.0))
+                           n=n or (4 if ctx.quick else 12), duration=duration or (2.0 if ctx.quick else 20.0))
 
 
 def part_envelope_eval(ctx: Context, which: str) -> dict:
@@ -183,7 +183,7 @@ def sample_counts(ctx: Context, flights: int) -> dict:
 def part_samples_eval(ctx: Context, flights: int) -> dict:
     """The PDPs trained on `flights` envelope flights on random envelope trajectories (tiltctl evaluate)."""
     from tiltctl.app import evaluate
-    cfg = _eval_config(ctx, _sample_models(ctx, flights), n=4 if ctx.quick else 8, duration=3.0 if ctx.quick else 15.0)
+    cfg = _eval_config(ctx, _sample_models(ctx, flights), n=4 if ctx.quick else 8, duration=2.0 if ctx.quick else 15.0)
     ev = evaluate.evaluate(cfg, progress=False)
     rows = {}
     for name in _sample_models(ctx, flights):

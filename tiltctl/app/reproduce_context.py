@@ -17,7 +17,7 @@ class Context:
     @property
     def duration(self) -> float:
         """Flight time of the evaluation flights (the paper does not state it)."""
-        return 10.0 if self.quick else 100.0
+        return 5.0 if self.quick else 100.0
 
 
 def make_context(out: str, quick: bool, progress: bool) -> Context:
