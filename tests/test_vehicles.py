@@ -195,3 +195,16 @@ def test_identify_learns_the_vehicle_from_its_flights_and_beats_the_nominal_smc(
         out[label] = json.loads(proc.stdout.splitlines()[-1])["tt_mae"]
     assert out["identified"] < 0.8 * out["nominal"], out
     assert run("export", "--model", data, "--model-params", fitted).returncode == 2     # --exact only
+
+
+def test_evaluate_flies_identified_parameters_beside_the_oracle(tmp_path, run):
+    """--model-params NAME=FILE|NAME: the exact SMC told those parameters flies beside the nominal
+    SMC and the oracle; told the vehicle's own, it is the oracle flight for flight."""
+    proc = run("evaluate", "--model-params", "told=paper", "--vehicle", "paper", "--n", "2", "--duration", "1",
+               "--plant", "nominal", "--json", "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout.splitlines()[-1])
+    rows = {r["controller"]: r for r in out["table"]}
+    assert set(rows) == {"smc", "told", "oracle"}
+    assert rows["told"]["median_ratio_to_oracle"] == 1.0 and rows["told"]["median_tt_mae"] == rows["oracle"]["median_tt_mae"]
+    assert run("evaluate", "--model-params", "oracle=paper", "--n", "1", "--duration", "1").returncode == 2

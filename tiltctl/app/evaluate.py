@@ -54,6 +54,7 @@ class Group:
     slew_dps: float | None = None
     gains: GainsFile | None = None
     judged: bool = True
+    identified: tuple = ()        # (name, VehicleParams): the exact SMC told these parameters (tiltctl identify)
 
     def slew(self) -> float:
         if self.slew_dps is not None:
@@ -95,9 +96,10 @@ class Config:
         if len({g.name for g in groups}) != len(groups) or (len(groups) > 1 and not all(g.name for g in groups)):
             raise ValueError(f"groups: every group needs a name of its own, found {[g.name for g in groups]}")
         for g in groups:
-            names = [EXACT] + [name for name, _ in g.models]
+            names = [EXACT, ORACLE] + [name for name, _ in g.models] + [name for name, _ in g.identified]
             if len(set(names)) != len(names):
-                raise ValueError(f"models: names must differ from each other and from {EXACT!r}, found {names}")
+                raise ValueError(f"models: names must differ from each other and from {EXACT!r} and {ORACLE!r}, "
+                                 f"found {names}")
 
         names = [v.name for v in self.all_vehicles()]
         if len(set(names)) != len(names):
@@ -243,8 +245,11 @@ def evaluate(cfg: Config, progress: bool = True) -> dict:
     result is JSON-able, with ``exit_status`` its verdict."""
     trajs = cfg.envelope.draw(cfg.n, cfg.draw_seed)
     seeds = [cfg.seed0 + i for i in range(cfg.n)]
-    entries = [(g, name, path) for g in cfg.all_groups() for name, path in ((EXACT, None), *g.models)]
-    ctrls = {g.key(name): make_controller(path, g) for g, name, path in entries}
+    entries = [(g, name, path) for g in cfg.all_groups()
+               for name, path in ((EXACT, None), *g.models, *((n, None) for n, _ in g.identified))]
+    told = {g.key(n): p for g in cfg.all_groups() for n, p in g.identified}
+    ctrls = {g.key(name): (make_controller(path, g) if g.key(name) not in told else
+                           make_controller(path, g, model_params=told[g.key(name)])) for g, name, path in entries}
     vehicles = cfg.all_vehicles()
     n_oracle = sum(len(cfg.all_groups()) for v in vehicles if v.name != "nominal")
     bar = progress_bar(total=len(cfg.plants) * (len(vehicles) * len(entries) + n_oracle) * cfg.n, desc="evaluate",

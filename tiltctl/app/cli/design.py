@@ -221,21 +221,27 @@ def evaluate_vehicles(args, file_vehicles=()) -> tuple:
 def cmd_evaluate(args) -> dict:
     from tiltctl.app import evaluate
     from tiltctl.vehicle.trajectory import Envelope, PAPER_ENVELOPE
-    if args.controllers and (args.model or args.gains):
-        raise CliError("--controllers FILE names every group's models and law: drop --model and --gains")
+    if args.controllers and (args.model or args.gains or args.model_params):
+        raise CliError("--controllers FILE names every group's models and law: drop --model, --model-params and --gains")
     file_vehicles = ()
     if args.controllers:
         groups = evaluate.load_groups(args.controllers)
         file_vehicles = evaluate.load_file_vehicles(args.controllers)
     else:
         models = []
-        for spec in args.model or [str(build_path("models", "pdp-mlp")), str(build_path("models", "pdp-lstm"))]:
+        default = [] if args.model_params else [str(build_path("models", "pdp-mlp")), str(build_path("models", "pdp-lstm"))]
+        for spec in args.model or default:
             name, sep, path = spec.partition("=")
             name, path = (name, path) if sep else (Path(spec).resolve().name, spec)
             if not Path(path).is_dir():
                 raise CliError(f"--model {path}: no such model directory (train one with `tiltctl train pdp`)")
             models.append((name, Path(path)))
-        groups = (evaluate.Group(models=tuple(models), gains=load_gains(args.gains)),)
+        identified = []
+        for spec in args.model_params or []:
+            name, sep, path = spec.partition("=")
+            name, path = (name, path) if sep else (Path(spec).stem, spec)
+            identified.append((name, vehicle_setup(path).params))
+        groups = (evaluate.Group(models=tuple(models), gains=load_gains(args.gains), identified=tuple(identified)),)
     plants = ("nominal", "challenged") if args.plant == "both" else (args.plant,)
     cfg = evaluate.Config(groups=groups, n=args.n, duration=args.duration,
                           envelope=Envelope.load(args.envelope) if args.envelope else PAPER_ENVELOPE,
@@ -328,6 +334,9 @@ def register(sub) -> None:
     p.add_argument("--controllers", metavar="FILE",
                    help="groups of controllers, each under its own law, side by side (e.g. the old defaults "
                         "beside the new; README, 'Comparing defaults'); instead of --model and --gains")
+    p.add_argument("--model-params", action="append", metavar="[NAME=]FILE",
+                   help="also the exact SMC told these parameters (a vehicle file, e.g. `tiltctl identify`'s; "
+                        "repeatable)")
     p.add_argument("--vehicle", action="append", metavar="FILE|NAME",
                    help="fly this vehicle (repeatable): a vehicle file or a name (nominal, paper, paper-x<S>); on "
                         "a vehicle other than nominal each group's oracle (its exact SMC told the vehicle's "
