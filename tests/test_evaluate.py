@@ -202,6 +202,11 @@ def test_summarize_counts_and_the_verdict_list():
     assert s["median_tt_mae"] == 4.0 and s["p95_tt_mae"] == np.percentile([2, 3, 4, 5, 9], 95)
     assert s["outside_envelope_fraction"] == 41 / 500 and s["flights_outside_envelope"] == 3
     assert s["median_outside_envelope_fraction"] == 0.01
+    oracle = rows([8.0, 1.0, 2.0, 10.0, 3.0], [True, False, False, False, False])
+    to_oracle = evaluate.summarize(pdp, oracle_rows=oracle)
+    assert to_oracle["median_ratio_to_oracle"] == 5.0 / 10.0        # flight 3 alone: 0 and 1, 2, 4 diverged
+    assert "median_ratio_to_oracle" not in s
+    assert evaluate.summarize(rows([2.0], [False]), oracle_rows=rows([1.0], [True]))["median_ratio_to_oracle"] is None
     exact = evaluate.summarize(ref)
     assert exact["outside_envelope_fraction"] is None and "diverged_where_smc_did_not" not in exact
     all_div = evaluate.summarize(rows([1.0], [True]), rows([1.0], [True]))
