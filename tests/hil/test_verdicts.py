@@ -338,3 +338,18 @@ def test_link_verdict_each_row_alone():
 def with_verdict_of(result, failed, applies=True):
     from tiltctl.app.hil_run import with_verdict
     return with_verdict(result, failed, applies)
+
+
+def test_command_difference_batches_a_stateless_design_by_2000_steps():
+    from types import SimpleNamespace
+    from tiltctl.app.hil_run import command_difference
+    from tiltctl.vehicle.trajectory import maneuver
+    n = 4001
+    u = np.zeros((n, 8))
+    u[:, :4] = 600.0
+    design = _Design(u, np.zeros(n, np.int32))
+    res = SimpleNamespace(steps=n, x_in=np.zeros((n, 6), np.float32), x_dot_in=np.zeros((n, 6), np.float32),
+                          w=u[:, :4].astype(np.float32), beta=u[:, 4:].astype(np.float32), status=np.zeros(n, np.int8))
+    cd = command_difference(design, maneuver(1), res)
+    assert design.calls == [2000, 2000, 1] and design.resets == [1, 2000, 2000, 1]
+    assert cd["max_rel_w"] == 0.0 and cd["status_mismatches"] == 0
