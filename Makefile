@@ -40,7 +40,7 @@ FUZZ_SECONDS ?= 600
 fuzz: setup
 	nice -n 10 $(VENV)/bin/python firmware_c/fuzz/build_fuzz.py run --seconds $(FUZZ_SECONDS)
 
-# Mutation testing of the verdict functions (not part of `make test`; about 40 min on 2 cores):
+# Mutation testing of the verdict functions (not part of `make test`; about an hour on 2 cores):
 # tests/mutants/targets.toml says what is mutated and which tests must catch it; exit status 1 when a
 # mutant survives that tests/mutants/equivalent.toml does not explain (README, "Mutation testing").
 mutants: setup
