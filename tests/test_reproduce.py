@@ -16,7 +16,7 @@ from tiltctl.learning.modeldir import read_meta
 
 SECTIONS = ("Model in the loop", "Data set", "Plant dynamics predictors", "Neural SMC", "The negative result",
             "Training from flight logs", "Beyond the paper's trajectories", "Robustness envelope",
-            "Divergence rate against the data set's size", "The learned model as a simulator",
+            "Divergence rate against the data set's size", "Learning the vehicle", "The learned model as a simulator",
             "Generated C in the loop", "Where the time goes")
 
 

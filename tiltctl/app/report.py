@@ -428,10 +428,43 @@ def _budget_boards(budgets: dict) -> str:
             + "\n")
 
 
+def render_vehicle(d: dict) -> tuple[str, str]:
+    from tiltctl.app.reproduce_vehicle import ORACLE_WITHIN
+    fits = []
+    for v, f in d["identify"].items():
+        fits.append([v, f["samples"], f"{f['flight_s']:.0f}",
+                     ", ".join(f"{k} {100 * e:.2g} %" for k, e in f["ratio_error"].items())])
+    rows = [[r["vehicle"], r["where"], r["plant"], fmt(r["smc"]), fmt(r["identified"]), fmt(r["oracle"]),
+             f"{r['vs_smc']:.2f}", f"{r['vs_oracle']:.2f}",
+             " / ".join(f"{r['diverged'][k]}" for k in ("smc", "identified", "oracle")) + f" of {r['n']}",
+             f"{'yes' if r['reached'] else 'no'} (<= {1 - r['target_below']:.2f}x SMC, <= {ORACLE_WITHIN}x oracle)",
+             "yes" if r["oracle_reaches"] else "no"]
+            for r in d["rows"]]
+    missed = [r for r in d["rows"] if not r["reached"]]
+    also = sum(not r["oracle_reaches"] for r in missed)
+    body = ("Each vehicle (the paper's parameter changes at scale 1, `paper`, and 2, `paper-x2`) is flown by the "
+            "nominal-model SMC on the envelope data design; `tiltctl identify` fits its parameters to the "
+            "accelerations those flights measured (the flights without actuation errors); the SMC told them "
+            "(`--model-params`, the exact controller's C) flies beside the nominal SMC and the oracle (told the "
+            f"true parameters): the test maneuver for {d['m5_duration_s']:g} s (seed 1) and {d['envelope_n']} "
+            f"envelope trajectories for {d['envelope_duration_s']:g} s (median), without and with the other "
+            "challenges (motor lag, servo slew, actuation errors, wind).\n\n"
+            + table(["vehicle", "samples identified from", "flight s", "error of the ratios that act"], fits)
+            + "\n\n" + table(["vehicle", "trajectories", "plant", "nominal SMC", "identified", "oracle",
+                               "identified / nominal", "identified / oracle", "diverged (SMC / identified / oracle)",
+                               "issue 25's target", "the oracle below the nominal SMC by as much"], rows)
+            + f"\n\nThe target is missed in {len(missed)} of {len(d['rows'])} rows; in {also} of them the oracle, "
+              "told the true parameters, is not that far below the nominal SMC either, so no model of the vehicle "
+              "can reach it under this law. (A study of issue 25 found why on the envelope: on its large yaw sweeps "
+              "the true vehicle has less yaw authority, the right model asks for tilt rates past the slew-aware "
+              "allocation's 150 deg/s and the clamp costs yaw; the slew law is issue 26.)")
+    return "Learning the vehicle", body
+
+
 RENDER = {"mil": render_mil, "data": render_data, "train_pdp": render_train_pdp, "neural_smc": render_neural_smc,
           "direct": render_direct, "flight_logs": render_flight_logs, "learned_plant": render_learned_plant,
           "codegen_hil": render_codegen_hil, "envelope": render_envelope, "robustness": render_robustness,
-          "samples": render_samples}
+          "samples": render_samples, "vehicle": render_vehicle}
 
 
 def _verdicts(results: dict) -> str:

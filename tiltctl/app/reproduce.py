@@ -401,7 +401,8 @@ def stages(quick: bool = False) -> list:
                               *(Part(f"profile-{a}", part_profile, {"arch": a}, after=("codegen_hil.export",), est=40)
                                 for a in ("lstm", "mlp"))), merge_codegen_hil),
     ]
-    return paper + beyond + late
+    from tiltctl.app import reproduce_vehicle
+    return paper + beyond + reproduce_vehicle.stages(quick) + late
 
 
 STAGE_NAMES = [s.name for s in stages(True)]
