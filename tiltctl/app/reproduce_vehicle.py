@@ -53,7 +53,7 @@ def part_vehicle_eval(ctx: Context, vehicle: str) -> dict:
         env[r["plant"].split(" ", 1)[1]][r["controller"]] = {"median_tt_mae": r["median_tt_mae"], "diverged": r["diverged"],
                                                             "n": r["n"]}
     m5 = {}
-    dur = 3.0 if ctx.quick else 100.0
+    dur = 3.0 if ctx.quick else 20.0
     for plant in ("nominal", "challenged"):
         ch = Challenges.parse(None, all_on=plant == "challenged", vehicle=v)
         m5[plant] = {}
