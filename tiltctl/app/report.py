@@ -443,8 +443,9 @@ def render_vehicle(d: dict) -> tuple[str, str]:
     missed = [r for r in d["rows"] if not r["reached"]]
     also = sum(not r["oracle_reaches"] for r in missed)
     body = ("Each vehicle (the paper's parameter changes at scale 1, `paper`, and 2, `paper-x2`) is flown by the "
-            "nominal-model SMC on the envelope data design; `tiltctl identify` fits its parameters to the "
-            "accelerations those flights measured (the flights without actuation errors); the SMC told them "
+            "nominal-model SMC on random envelope trajectories without challenges (actuation errors would bias the "
+            "applied commands against the logged ones); `tiltctl identify` fits its parameters to the "
+            "accelerations those flights measured; the SMC told them "
             "(`--model-params`, the exact controller's C) flies beside the nominal SMC and the oracle (told the "
             f"true parameters): the test maneuver for {d['m5_duration_s']:g} s (seed 1) and {d['envelope_n']} "
             f"envelope trajectories for {d['envelope_duration_s']:g} s (median), without and with the other "

@@ -13,9 +13,12 @@ ORACLE_WITHIN = 1.25
 
 
 def _design(ctx: Context):
+    """Envelope flights without challenges and without the corner: only flights without actuation
+    errors identify, and the nominal SMC does not fly the challenged corner of paper-x2 (flight 2
+    diverged at 4.7 s)."""
     from tiltctl.learning import dataset
-    return (dataset.EnvelopeDesign(flights=4, duration=5.0, draw_seed=2000) if ctx.quick
-            else dataset.EnvelopeDesign(flights=10, duration=20.0, draw_seed=2000))
+    return dataset.EnvelopeDesign(flights=4 if ctx.quick else 10, duration=5.0 if ctx.quick else 20.0,
+                                  draw_seed=2000, challenged_every=0, corners=0)
 
 
 def part_vehicle_identify(ctx: Context, vehicle: str) -> dict:
