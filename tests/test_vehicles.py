@@ -233,3 +233,14 @@ def test_reproduce_s_vehicle_checks_fail_when_they_should(kw, failing):
     assert (not bad) if failing is None else (bad and all(failing in b for b in bad)), bad
     title, body = report.render_vehicle(d)
     assert title == "Learning the vehicle" and "| paper-x2 | envelope | nominal |" in body
+
+
+def test_collect_challenged_every_0_flies_no_challenged_flight(tmp_path, run):
+    """--challenged-every 0: every flight on the vehicle without challenges (what identify learns
+    from); negative or with --design paper: exit 2."""
+    out = tmp_path / "d"
+    assert run("collect", "--flights", "3", "--duration", "1", "--vehicle", "paper", "--challenged-every", "0",
+               "--out", out, "--no-progress").returncode == 0
+    assert dataset.load(out).meta["challenged_flights"] == []
+    assert run("collect", "--challenged-every", "-1", "--out", out).returncode == 2
+    assert run("collect", "--design", "paper", "--challenged-every", "0", "--out", out).returncode == 2

@@ -85,8 +85,8 @@ def cmd_collect(args) -> dict:
     from tiltctl.control.smc import SMC
     vehicle = vehicle_setup(args.vehicle)
     if args.design == "paper":
-        if args.flights is not None or args.envelope or args.corners is not None:
-            raise CliError("--flights, --corners and --envelope apply to --design envelope, not paper")
+        if args.flights is not None or args.envelope or args.corners is not None or args.challenged_every is not None:
+            raise CliError("--flights, --corners, --challenged-every and --envelope apply to --design envelope, not paper")
         ch = Challenges.parse(args.challenge, args.challenged, vehicle=vehicle)
         ds = dataset.collect(SMC(), duration=args.duration or 200.0, log_dt=args.log_dt, challenges=ch,
                              seed=1 if args.seed is None else args.seed, progress=not args.no_progress,
@@ -96,8 +96,11 @@ def cmd_collect(args) -> dict:
             raise CliError("--challenged/--challenge apply to --design paper; the envelope design flies every "
                            "other flight on the challenged plant")
         env = Envelope.load(args.envelope) if args.envelope else PAPER_ENVELOPE
+        if args.challenged_every is not None and args.challenged_every < 0:
+            raise CliError(f"--challenged-every: expected 0 (no challenged flight) or more, found {args.challenged_every}")
         design = dataset.EnvelopeDesign(flights=args.flights or 50, duration=args.duration or 20.0,
-                                        log_dt=args.log_dt, draw_seed=1000 if args.seed is None else args.seed)
+                                        log_dt=args.log_dt, draw_seed=1000 if args.seed is None else args.seed,
+                                        **({} if args.challenged_every is None else {"challenged_every": args.challenged_every}))
         n_train = len(design.corner_candidates())
         if args.corners is not None and not 0 <= args.corners <= n_train:
             raise CliError(f"--corners: expected 0 to the {n_train} training flights of --flights "
@@ -305,6 +308,10 @@ def register(sub) -> None:
     p.add_argument("--controller", choices=("smc",), default="smc",
                    help="the controller that flies the maneuvers (smc: the exact-model SMC)")
     p.add_argument("--flights", type=int, metavar="N", help="envelope design: number of flights (default 50)")
+    p.add_argument("--challenged-every", type=int, metavar="K",
+                   help="envelope design: every K-th flight flies the challenged plant (default 2; 0: none, the "
+                        "flights `tiltctl identify` learns a vehicle from, since actuation errors bias what was "
+                        "applied against what was logged)")
     p.add_argument("--corners", type=int, metavar="K",
                    help="envelope design: the first K training flights fly the envelope's corner, every amplitude "
                         "and frequency at the top of its range (default 2: one nominal, one challenged), so the "
