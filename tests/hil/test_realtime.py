@@ -152,27 +152,37 @@ class StallingHarness(TransportWrapper):
 
 
 def test_misses_of_a_held_up_harness_are_the_harness_s(exact_gen):
+    """Up to three flights: a reply the target had sent before the stalled harness came back is the
+    harness's miss. The harness can also lose CPU after it comes back, in stretches too short to be
+    recorded (under 0.5 ms), when the suite's other worker is busy: one step of ten was judged the
+    target's in a full `make test`. A flight the machine left alone passes; a classification that
+    ignores the lost time (the mutants this test kills) misjudges every stalled step of every flight."""
     stalled = list(range(50, 1000, 97))
-    wrappers = []
+    for attempt in range(3):
+        wrappers = []
 
-    def wrap(t):
-        # 8 ms: catching up takes the harness a few periods of work, so a reply read only once it is
-        # back on schedule (not as soon as it could be) is stamped too late for its stall to explain
-        wrappers.append(StallingHarness(t, stalled, stall_s=0.008))
-        return wrappers[-1]
+        def wrap(t):
+            # 8 ms: catching up takes the harness a few periods of work, so a reply read only once it is
+            # back on schedule (not as soon as it could be) is stamped too late for its stall to explain
+            wrappers.append(StallingHarness(t, stalled, stall_s=0.008))
+            return wrappers[-1]
 
-    r = rt_run(exact_gen, duration=1.0, limit=0, transport=wrap)
-    res, rt = r["_lockstep"], r["realtime"]
-    miss, ours = res.extra["deadline_miss"], res.extra["harness_miss"]
-    # every stall is in the harness's lost time, and the reply to a stalled step, read after it, missed
-    assert res.extra["harness_lost_s"][stalled].min() >= 0.0075, res.extra["harness_lost_s"][stalled]
-    assert miss[stalled].all() and rt["harness_held_up"]["over_1_ms"] >= len(stalled)
-    # where the target had answered before the harness came back, the miss is the harness's (a loaded
-    # machine may delay the target too: those steps are left to the rule)
-    answered = [k for k, a in wrappers[0].answered.items() if a]
-    assert answered and ours[answered].all(), [k for k in answered if not ours[k]]
-    assert (r["bit_exact"], r["exit_status"]) == (True, 1)
-    assert_accounted(r)
+        r = rt_run(exact_gen, duration=1.0, limit=0, transport=wrap)
+        res, rt = r["_lockstep"], r["realtime"]
+        miss, ours = res.extra["deadline_miss"], res.extra["harness_miss"]
+        # every stall is in the harness's lost time, and the reply to a stalled step, read after it, missed
+        assert res.extra["harness_lost_s"][stalled].min() >= 0.0075, res.extra["harness_lost_s"][stalled]
+        assert miss[stalled].all() and rt["harness_held_up"]["over_1_ms"] >= len(stalled)
+        assert (r["bit_exact"], r["exit_status"]) == (True, 1)
+        assert_accounted(r)
+        # where the target had answered before the harness came back, the miss is the harness's (a loaded
+        # machine may delay the target too: those steps are left to the rule)
+        answered = [k for k, a in wrappers[0].answered.items() if a]
+        assert answered
+        wrong = [k for k in answered if not ours[k]]
+        if not wrong:
+            break
+    assert not wrong, (attempt, wrong)
 
 
 def test_a_harness_held_up_while_it_waits_is_seen(exact_gen):
