@@ -313,7 +313,7 @@ def pooled(results: dict, cfg: Config) -> list[dict]:
             rows = [r for b in have for r in b[key]["rows"]]
             first = have[0][key]
             name, g = first["controller"], first["group"]
-            gkey = (lambda c: f"{g}: {c}" if g else c)
+            gkey = Group(name=g).key         # the results key of a controller of this group
             ref = None if name == EXACT else [r for b in have for r in b[gkey(EXACT)]["rows"]]
             orc = None       # on the nominal vehicle the exact SMC is its own oracle
             if name != ORACLE and any(gkey(ORACLE) in b for b in have):
