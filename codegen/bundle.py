@@ -12,7 +12,8 @@ Files of a net-based controller:
   tilt_ctl_model.{h,c}                           below: where a(x), G(x) come from, the constants
                                                  the status rules use, the model's state
 The exact-model variant has tilt_model_affine.{h,c} (tiltctl.vehicle.model's affine, CasADi -> C)
-instead of the nets. The status rules themselves are hand-written: firmware_c/tilt_ctl.c (read it
+instead of the nets; a residual PDP (tiltctl.learning.residual) has both: the nets' da, dG are added
+to tilt_model_affine's a, G at the base parameters. The status rules themselves are hand-written: firmware_c/tilt_ctl.c (read it
 there, with firmware_c/tilt_ctl.h, the contract tilt_ctl_model.h fulfils). Build: every top-level .c
 here + firmware_c/{tilt_ctl,tilt_traj,tilt_math}.c with -I<this dir> -I firmware_c (the manifest's
 ``c_sources`` and ``runtime``): hil/sil.py and firmware_c/Makefile do that.
@@ -47,6 +48,7 @@ from codegen.spec import ControllerSpec, NetSpec
 from tiltctl.control import smc as smc_mod
 from tiltctl.learning import envelope as envelope_mod
 from tiltctl.learning import nets as nets_mod
+from tiltctl.learning import residual as residual_mod
 from tiltctl.vehicle import model as model_mod
 from tiltctl.vehicle.params import NOMINAL, VehicleParams
 
@@ -69,6 +71,7 @@ def nets_spec(onnx_a: bytes, onnx_g: bytes, meta: dict | None = None, *, gains: 
     The model's envelope (meta["envelope"], tiltctl.learning.envelope) becomes each net's box, checked
     every step; ``outside`` is the policy beyond it (codegen.spec.OUTSIDE_POLICIES)."""
     mode = (meta or {}).get("input_mode", "paper")
+    base = residual_mod.base_params(meta or {})
     maps = {k: nets_mod.input_map(k, mode) for k in ("a", "G")}
     env = envelope_mod.Envelope.from_meta(meta or {})
     boxes = {k: () if env is None else tuple(zip(*env.bounds32[k], env.data["nets"][k]["checked"])) for k in maps}
@@ -77,7 +80,7 @@ def nets_spec(onnx_a: bytes, onnx_g: bytes, meta: dict | None = None, *, gains: 
                  for key, data, n_out in (("a", onnx_a, nets_mod.N_A_OUT), ("G", onnx_g, nets_mod.N_G_OUT)))
     scalars = tuple(sorted((k, v) for k, v in (meta or {}).items() if isinstance(v, (str, int, float, bool, type(None)))))
     return ControllerSpec("nets", gains or smc_mod.Gains(), params, nets, scalars, kernel, slew_dps=slew_dps,
-                          outside=outside).validate()
+                          outside=outside, base=base).validate()
 
 
 def envelope_record(spec: ControllerSpec) -> dict:
@@ -140,7 +143,8 @@ def _model_unit(spec: ControllerSpec, spec_hash: str) -> dict[str, str]:
     stateful = [n for n in spec.nets if n.stateful]
     net_h = {n.key: f"tilt_nn_{n.c_name}" for n in spec.nets}
     inc = ['#include <stdbool.h>', '#include <stdint.h>', "", '#include "tilt_ctl_api.h"']
-    inc += ['#include "tilt_model_affine.h"'] if spec.source == "exact" else [f'#include "{net_h[k]}.h"' for k in ("a", "G")]
+    inc += ['#include "tilt_model_affine.h"'] if spec.source == "exact" or spec.base is not None else []
+    inc += [f'#include "{net_h[k]}.h"' for k in ("a", "G")] if spec.source == "nets" else []
     limits = model_mod.STATE_LIMITS
     H = [runtime.banner("tilt_ctl_model.h — where a(x), G(x) come from, for firmware_c/tilt_ctl.c", spec_hash),
          "#ifndef TILT_CTL_MODEL_H_INCLUDED", "#define TILT_CTL_MODEL_H_INCLUDED", "", *inc, "",
@@ -148,6 +152,8 @@ def _model_unit(spec: ControllerSpec, spec_hash: str) -> dict[str, str]:
          runtime.abi_checks("tilt_ctl_api.h").rstrip(), "",
          f"#define TILT_CTL_MODEL_GENERATED_ABI {runtime.CTL_MODEL_ABI}   /* the tilt_ctl.h contract implemented */",
          f'#define TILT_CTL_SOURCE "{spec.source}"   /* where a(x), G(x) come from */',
+         f"#define TILT_CTL_RESIDUAL {1 if spec.base is not None else 0}   "
+         "/* 1: the nets correct the base model compiled beside them (a = a_base + da, G = G_base + dG) */",
          f"#define TILT_CTL_W_HOVER {c_float(params.w_hover)}   /* rad/s, safe command: level hover speed */",
          f"#define TILT_CTL_W_MAX {c_float(params.w_max)}   /* rad/s, compiled into tilt_smc_law */",
          f"#define TILT_CTL_THETA_ENVELOPE {c_float(_f32_floor(model_mod.THETA_ENVELOPE))}   "
@@ -208,6 +214,11 @@ def _model_unit(spec: ControllerSpec, spec_hash: str) -> dict[str, str]:
         def call(n, inp, out):
             return (f"        {net_h[n.key]}_step(&st->{n.key.lower()}, {inp}, {out});" if n.stateful
                     else f"        {net_h[n.key]}_run({inp}, {out});")
+        # a residual PDP: the base model into a and g_colmajor, the nets' corrections da, dG added to them
+        residual_calls = ["        float da[6];", "        tilt_model_affine(x12, a, g_colmajor);   /* the base model */",
+                          call(na, "a_in", "da"), call(ng, "g_in", "g_rowmajor"),
+                          "        for (int32_t i = 0; i < 6; ++i) {", "            a[i] += da[i];   /* base + da */",
+                          "        }"]
         C += [f"typedef char tilt_ctl_model_net_a_[({ua}_IN == {len(na.inputs)} && {ua}_OUT == {na.n_out}) ? 1 : -1];",
               f"typedef char tilt_ctl_model_net_g_[({ug}_IN == {len(ng.inputs)} && {ug}_OUT == {ng.n_out}) ? 1 : -1];", "",
               "static bool tilt_ctl_model_finite_(const float* const v, const int32_t n);",
@@ -223,6 +234,9 @@ def _model_unit(spec: ControllerSpec, spec_hash: str) -> dict[str, str]:
               *(_box_checks(spec) if spec.has_envelope else []),
               "void tilt_ctl_model_reset(tilt_ctl_model_state_t* const st)", "{",
               *([f"    {net_h[n.key]}_reset(&st->{n.key.lower()});" for n in stateful] or ["    (void)st;"]), "}", "",
+              *(["/* A residual PDP (tiltctl/learning/residual.py): the nets give da, dG, added to the base",
+                 " * model's a(x), G(x) (tilt_model_affine, the exact controller's generator at the base parameters). */"]
+                if spec.base is not None else []),
               "/* The PDP networks (tiltctl/learning/nets.py): the a-net reads x[A_INPUTS] =",
               f" * x[{list(na.inputs)}], the G-net x[{list(ng.inputs)}] ({', '.join(ng.transforms or ('id',) * 3)}) "
               "of the 12-state",
@@ -237,11 +251,14 @@ def _model_unit(spec: ControllerSpec, spec_hash: str) -> dict[str, str]:
               f"        const float g_in[{ug}_IN] = {{{', '.join(_c_input(ng, k, paired) for k in range(len(ng.inputs)))}}};",
               *(["        *inside = tilt_ctl_model_in_box_a_(a_in) && tilt_ctl_model_in_box_g_(g_in);"]
                 if spec.has_envelope else ["        *inside = true;   /* no envelope recorded with the model */"]),
-              call(na, "a_in", "a"), call(ng, "g_in", "g_rowmajor"), "    }",
+              *(residual_calls if spec.base is not None else
+                [call(na, "a_in", "a"), call(ng, "g_in", "g_rowmajor")]), "    }",
               "    {   /* the transposition, G's finiteness checked on the way (as tilt_ctl_model_finite_) */",
               "        uint32_t carry = 0u;",
               "        for (int32_t r = 0; r < 6; ++r) {", "            for (int32_t c = 0; c < 8; ++c) {",
-              "                const float v = g_rowmajor[8 * r + c];", "                g_colmajor[r + 6 * c] = v;",
+              *(["                const float v = g_colmajor[r + 6 * c] + g_rowmajor[8 * r + c];   /* base + dG */"]
+                if spec.base is not None else ["                const float v = g_rowmajor[8 * r + c];"]),
+              "                g_colmajor[r + 6 * c] = v;",
               "                carry |= (tilt_float_to_bits(v) & 0x7F800000u) + 0x00800000u;", "            }", "        }",
               "        return tilt_ctl_model_finite_(a, 6) && ((carry & 0x80000000u) == 0u);", "    }", "}", ""]
     h, c = "\n".join(H), "\n".join(C)
@@ -335,6 +352,8 @@ def generate(spec: ControllerSpec, *, selftest_inputs: dict | None = None) -> tu
     files.update(smc_to_c.generate_law(gains, params.w_max, params=params, slew_dps=spec.slew_dps))
     if spec.source == "exact":
         files.update(smc_to_c.generate_affine(params))
+    elif spec.base is not None:          # a residual PDP: the base model beside the nets
+        files.update(smc_to_c.generate_affine(spec.base))
     # the model unit's own inputs: the envelope's boxes and the policy beyond them
     spec_hash = runtime.sha256("\n".join(f"{k}:{runtime.sha256(v)}" for k, v in sorted(files.items()))
                                + f"\nmodel unit r{runtime.GENERATOR_REV}"

@@ -55,6 +55,7 @@ class ControllerSpec:
     kernel: str = "fast"                          # the nets' C: codegen.onnx_emit.KERNELS
     slew_dps: float = SLEW_DPS                    # the allocation's servo slew limit (deg/s); 0 = the paper's law
     outside: str = "fly"                          # outside the nets' envelope: "fly" (flag) or "safe" (OUTSIDE_POLICIES)
+    base: object = None                           # a residual PDP: the VehicleParams whose a(x), G(x) the nets correct
 
     @property
     def has_envelope(self) -> bool:
@@ -107,6 +108,11 @@ class ControllerSpec:
                     problems.append(f"nets.{n.key}.inputs: indices must lie in 0..11, found {list(n.inputs)}")
         elif self.nets:
             problems.append("nets: the exact-model controller takes no nets")
+        if self.base is not None:
+            if self.source != "nets":
+                problems.append("base: only a net-based controller corrects a base model (a residual PDP)")
+            elif not hasattr(self.base, "vector") or not all(math.isfinite(float(v)) for v in self.base.vector()):
+                problems.append(f"base: expected the residual's base VehicleParams (finite), found {self.base!r}")
         if problems:
             raise SpecError(problems)
         return self

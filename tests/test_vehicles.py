@@ -114,7 +114,8 @@ def test_simulate_reports_the_vehicle_and_the_oracle(run):
 
 def test_collect_records_the_vehicle_and_training_defaults_to_what_was_measured(tmp_path, run):
     data = tmp_path / "data"
-    proc = run("collect", "--flights", "3", "--duration", "1", "--vehicle", "paper-x2", "--out", str(data), "--no-progress")
+    proc = run("collect", "--flights", "3", "--duration", "1", "--vehicle", "paper-x2", "--challenged-every", "0",
+               "--out", str(data), "--no-progress")
     assert proc.returncode == 0, proc.stderr
     ds = dataset.load(data)
     assert ds.meta["vehicle"]["name"] == "paper-x2" and dataset.from_vehicle(ds.meta)
@@ -127,7 +128,7 @@ def test_collect_records_the_vehicle_and_training_defaults_to_what_was_measured(
                "--no-progress")
     assert proc.returncode == 0, proc.stderr
     meta = json.loads((model / "model.json").read_text())
-    assert meta["config"]["targets"] == "structured" and meta["vehicle"]["name"] == "paper-x2"
+    assert meta["config"]["targets"] == "residual" and meta["vehicle"]["name"] == "paper-x2" and "residual" in meta
 
 
 def test_log_flights_on_a_vehicle_write_every_format_and_train_as_unknown(tmp_path, run):

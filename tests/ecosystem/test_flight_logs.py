@@ -206,11 +206,11 @@ def test_train_pdp_from_logs_of_each_format(flown, tmp_path, capsys, fmt):
     code, o, err = train_logs(paths[fmt], tmp_path / "m", capsys)
     assert code == 0, err
     doc = json.loads(o.strip().splitlines()[-1].replace("NaN", "null"))
-    assert doc["targets"] == "structured" and doc["log_formats"] == [fmt]
+    assert doc["targets"] == "residual" and doc["log_formats"] == [fmt]
     assert doc["logs"] == {"train": [str(p) for p in paths[fmt][:-1]], "validation": [str(paths[fmt][-1])],
                            "test": [str(paths[fmt][-1])]}
     assert np.isfinite(doc["mae"]["accel"]["validation"]["mae"])
-    assert json.loads((tmp_path / "m" / "model.json").read_text())["config"]["targets"] == "structured"
+    assert json.loads((tmp_path / "m" / "model.json").read_text())["config"]["targets"] == "residual"
 
 
 def test_train_pdp_from_logs_evaluates_on_a_data_sets_test_split(flown, tmp_path, capsys):
@@ -340,7 +340,7 @@ def test_not_a_log_missing_files_and_too_few_logs(flown, tmp_path, capsys):
                    "no such flight log")
     one_line_error(*train_logs([paths["bin"][1]], tmp_path / "m", capsys)[::2], "at least 2 flight logs")
     code = cli.main(["train", "pdp", "--arch", "lstm", "--logs", *map(str, paths["bin"]), "--targets", "labels"])
-    one_line_error(code, capsys.readouterr().err, "--targets structured")
+    one_line_error(code, capsys.readouterr().err, "--targets residual or structured")
 
 
 # ---- damaged bytes: a LogError or a flight, never another exception --------------------------------

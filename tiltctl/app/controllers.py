@@ -37,11 +37,13 @@ def neural_source(model_dir, stateful: bool | None = None, outside: str = "fly")
     from tiltctl.learning.envelope import Envelope
     from tiltctl.learning.modeldir import load_pdp
     from tiltctl.learning.pdp_source import PDPSource
+    from tiltctl.learning.residual import base_params
     net_a, net_g, meta = load_pdp(model_dir)
     if stateful if stateful is not None else meta.get("stateful", False):
         src = PDPSource(net_a, net_g, stateful=True, meta=meta)
     else:
-        src = SymbolicPDPSource(net_a, net_g, f"pdp-{meta['arch']}")
+        base = base_params(meta)
+        src = SymbolicPDPSource(net_a, net_g, f"pdp-{meta['arch']}" + ("-residual" if base else ""), base)
     src.envelope, src.outside = Envelope.from_meta(meta), outside
     return src
 

@@ -12,6 +12,7 @@ import casadi as ca
 import numpy as np
 
 from tiltctl.learning.nets import PDPLSTM, PDPMLP, input_map
+from tiltctl.vehicle import model
 from tiltctl.vehicle.params import NOMINAL
 
 
@@ -49,21 +50,28 @@ def net_inputs_expr(which: str, net, x):
     return ca.vertcat(*[fn[t](x[i]) for i, t in input_map(which, getattr(net, "input_mode", "paper"))])
 
 
-def pdp_affine_expr(net_a, net_g, x):
-    """(a_hat (6), G_hat (6x8)) from the 12-state x; the G-net's 48 outputs are G row by row."""
+def pdp_affine_expr(net_a, net_g, x, base=None):
+    """(a_hat (6), G_hat (6x8)) from the 12-state x; the G-net's 48 outputs are G row by row.
+    ``base`` (VehicleParams, a residual PDP: tiltctl.learning.residual): the nets' outputs are added
+    to that model's a(x), G(x)."""
     a = net_expr(net_a, net_inputs_expr("a", net_a, x))
-    g_flat = net_expr(net_g, net_inputs_expr("G", net_g, x))
-    return a, ca.reshape(g_flat, 8, 6).T
+    g = ca.reshape(net_expr(net_g, net_inputs_expr("G", net_g, x)), 8, 6).T
+    if base is not None:
+        a_b, g_b = model.functions(base.layout)["affine"](x, ca.DM(base.vector()))
+        a, g = a_b + a, g_b + g
+    return a, g
 
 
 class SymbolicPDPSource:
-    """A dynamics source for the SMC whose a-hat and G-hat are inlined into the compiled law."""
+    """A dynamics source for the SMC whose a-hat and G-hat are inlined into the compiled law
+    (``base``: a residual PDP's base model, added to the nets' outputs)."""
 
-    def __init__(self, net_a, net_g, name: str = "pdp"):
+    def __init__(self, net_a, net_g, name: str = "pdp", base=None):
         self.name = name
         self.params = NOMINAL
+        self.base = base
         x = ca.SX.sym("x", 12)
-        a, g = pdp_affine_expr(net_a, net_g, x)
+        a, g = pdp_affine_expr(net_a, net_g, x, base)
         self._fn = ca.Function("pdp_affine", [x], [a, g])
         self._a, self._g = net_a, net_g
         self._maps = {}

@@ -24,18 +24,19 @@ def affine_accel_function(affine_expr) -> ca.Function:
     return ca.Function("affine_accel", [x, u, p, f_ext], [a + ca.mtimes(g, v) + 0 * ca.sum1(p) + 0 * ca.sum1(f_ext)])
 
 
-def learned_accel_function(net_a, net_g) -> ca.Function:
-    return affine_accel_function(lambda x: pdp_affine_expr(net_a, net_g, x))
+def learned_accel_function(net_a, net_g, base=None) -> ca.Function:
+    return affine_accel_function(lambda x: pdp_affine_expr(net_a, net_g, x, base))
 
 
 class LearnedPlant(Plant):
     def __init__(self, net_a, net_g, challenges: Challenges, seeds, dt: float = 1e-3, substeps: int = 4,
-                 accel: ca.Function | None = None):
-        """The learned model of (net_a, net_g) as a plant; ``accel`` (tests) replaces the nets'
+                 accel: ca.Function | None = None, base=None):
+        """The learned model of (net_a, net_g) as a plant (``base``: a residual PDP's base model,
+        tiltctl.learning.residual.base_params of its meta); ``accel`` (tests) replaces the nets'
         acceleration function (affine_accel_function of another model)."""
         if challenges.params or challenges.wind:
             raise ValueError("--plant learned: the params and wind challenges belong to the true plant; "
                              "the learned model can take motor-lag, servo-rate and actuation-error only")
-        accel = accel or learned_accel_function(net_a, net_g)
+        accel = accel or learned_accel_function(net_a, net_g, base)
         super().__init__(challenges, seeds, NOMINAL, dt, substeps,
                          step_fn=rk4_step_function(accel, substeps, inline=False))

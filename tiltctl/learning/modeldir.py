@@ -38,6 +38,7 @@ import numpy as np
 import torch
 
 from tiltctl.learning import envelope as envelope_mod
+from tiltctl.learning import residual as residual_mod
 from tiltctl.learning.nets import A_INPUTS, G_INPUTS, ARCHS, INPUT_MODES, count_params, input_map, make_pdp
 
 FORMAT = "tiltctl-model"
@@ -125,9 +126,10 @@ def _common_meta(kind, arch, stateful, metrics, config, dataset_meta, dataset_sh
 
 
 def save_pdp(out_dir, net_a, net_G, *, arch: str, stateful: bool = False, metrics=None, config=None,
-             dataset_meta=None, dataset_sha256=None, envelope: dict | None = None) -> Path:
+             dataset_meta=None, dataset_sha256=None, envelope: dict | None = None, base=None) -> Path:
     """Write a "pdp" model directory (a.pt, G.pt, model.json) atomically; returns its path.
-    ``envelope``: the training inputs' range (tiltctl.learning.envelope.record), or None (no check)."""
+    ``envelope``: the training inputs' range (tiltctl.learning.envelope.record), or None (no check).
+    ``base``: the VehicleParams whose model the nets correct (a residual PDP), or None."""
     if arch not in ARCHS:
         raise ValueError(f"arch: expected one of {ARCHS}, found {arch!r}")
     meta = _common_meta("pdp", arch, stateful, metrics, config, dataset_meta, dataset_sha256)
@@ -137,6 +139,8 @@ def save_pdp(out_dir, net_a, net_G, *, arch: str, stateful: bool = False, metric
     meta["input_map"] = {w: [list(p) for p in input_map(w, mode)] for w in ("a", "G")}
     meta["outputs"] = {"a": "a (6)", "G": "G (6x8) row-major, 48"}
     meta["params"] = {"a": count_params(net_a), "G": count_params(net_G)}
+    if base is not None:
+        meta["residual"] = residual_mod.record(base)
     if envelope is not None:
         if envelope_mod.check(envelope)["input_mode"] != mode:
             raise ValueError(f"envelope: recorded for input mode {envelope['input_mode']!r}, the G-net's is {mode!r}")
@@ -238,9 +242,13 @@ def load_pdp(model_dir):
                                                  f"from the model's {mode!r}")
         except envelope_mod.EnvelopeError as exc:
             raise ModelDirError(f"{d / MODEL_JSON}: {exc}; re-run training") from None
+    try:
+        res = residual_mod.base_params(meta) is not None
+    except residual_mod.ResidualError as exc:
+        raise ModelDirError(f"{d / MODEL_JSON}: {exc}; re-run training") from None
     nets = {}
     for which in ("a", "G"):
-        nets[which] = make_pdp(arch, which, mode)
+        nets[which] = make_pdp(arch, which, mode, residual=res)
         _load_state(d, meta, which, nets[which])
     return nets["a"], nets["G"], meta
 

@@ -178,17 +178,36 @@ def input_features(which: str, mode: str, x12: np.ndarray) -> np.ndarray:
     return np.stack([fn[t](x12[:, i]) for i, t in input_map(which, mode)], axis=1)
 
 
-def make_pdp(arch: str, which: str, mode: str = "paper") -> _Scaled:
+# The residual PDP (issue 25): the nets learn only the difference from the nominal model,
+# a = a_nom + da, G = G_nom + dG, so they start at the nominal model (zero output layer) and need a
+# fraction of the paper's width (the difference is small and smooth): one hidden layer each.
+RESIDUAL_HIDDEN = {"mlp": {"a": (32,), "G": (32,)}, "lstm": {"a": 8, "G": 16}}
+
+
+def make_pdp(arch: str, which: str, mode: str = "paper", residual: bool = False) -> _Scaled:
     """The paper's network for ``which`` in {"a", "G"} and ``arch`` in {"mlp", "lstm"}, for the
-    input mode ``mode`` (input_map); ``net.input_mode`` records it."""
+    input mode ``mode`` (input_map); ``net.input_mode`` records it.  ``residual``: the residual
+    PDP's smaller net (RESIDUAL_HIDDEN) with a zero output layer, so it starts at da = 0, dG = 0."""
+    if which not in ("a", "G"):
+        raise ValueError(f"which: expected 'a' or 'G', found {which!r}")
     n_in = len(input_map(which, mode))
+    n_out, ignored = (N_A_OUT, A_IGNORED_INPUTS) if which == "a" else (N_G_OUT, ())
     if arch == "mlp":
-        net = PDPMLP(6, (32, 16, 8), N_A_OUT, A_IGNORED_INPUTS) if which == "a" else PDPMLP(n_in, (128, 64), N_G_OUT)
+        hidden = RESIDUAL_HIDDEN["mlp"][which] if residual else ((32, 16, 8) if which == "a" else (128, 64))
+        net = PDPMLP(n_in, hidden, n_out, ignored)
+        last = net.layers[-1]
     elif arch == "lstm":
-        net = PDPLSTM(6, 16, N_A_OUT, A_IGNORED_INPUTS) if which == "a" else PDPLSTM(n_in, 64, N_G_OUT)
+        hidden = RESIDUAL_HIDDEN["lstm"][which] if residual else (16 if which == "a" else 64)
+        net = PDPLSTM(n_in, hidden, n_out, ignored)
+        last = net.head
     else:
         raise ValueError(f"arch: expected one of {ARCHS}, found {arch!r}")
+    if residual:
+        with torch.no_grad():
+            last.weight.zero_()
+            last.bias.zero_()
     net.input_mode = mode
+    net.residual = bool(residual)
     return net
 
 

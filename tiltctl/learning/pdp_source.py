@@ -102,6 +102,7 @@ class PDPSource:
     def __init__(self, net_a, net_G, *, stateful: bool = False, meta: dict | None = None,
                  backend: str = "torch"):
         import copy
+        from tiltctl.learning.residual import base_params
         if backend not in ("torch", "numpy"):
             raise ValueError(f"backend: expected 'torch' or 'numpy', found {backend!r}")
         self.meta = meta or {}
@@ -115,6 +116,7 @@ class PDPSource:
         self._a = _DenseF64(copy.deepcopy(net_a), backend)
         self._g = _DenseF64(copy.deepcopy(net_G), backend)
         self._state = None
+        self.base = base_params(self.meta)      # a residual PDP: the nets correct this model
 
     @classmethod
     def from_dir(cls, model_dir, *, stateful: bool | None = None, backend: str = "torch") -> "PDPSource":
@@ -153,4 +155,8 @@ class PDPSource:
         if self.stateful:
             self._state = (sa, sg)
         g = g.reshape(-1, 6, 8)
+        if self.base is not None:
+            from tiltctl.learning.residual import base_affine
+            a_b, g_b = base_affine(x, self.base)
+            a, g = a + a_b, g + g_b
         return (a[0], g[0]) if single else (a, g)

@@ -36,6 +36,15 @@ Targets of ``train_pdp``:
   NOT recovered (G 5.1 normalised, a_Z absorbed into G) and the validation loss is best after 3
   epochs, i.e. no better than the constant model: logs of one controller are not enough.
 
+* ``targets="residual"`` (issue 25): the residual PDP (tiltctl.learning.residual).  The same joint
+  loss on the measured acceleration, of what the base model (``base_model``, the nominal vehicle)
+  leaves unexplained: x_bar_ddot - (a_nom + G_nom v) ~ da(x) + dG(x) v, with the smaller nets of
+  nets.RESIDUAL_HIDDEN starting at zero, an L2 penalty on their weights (``kernel_l2``) and on dG
+  (``dg_penalty``).  Flights that flew with actuation errors are left out (their logged v is not the
+  applied one).  The nominal model carries the structure the nets cannot identify from one
+  controller's flights (the structured route's problem above), so the nets only need what differs.
+  Metrics: the whole model's acceleration error, and the base model's ("base_model") beside it.
+
 Stateful LSTM (``stateful=True``, labels only): truncated back-propagation through time on
 non-overlapping windows of ``window`` consecutive samples (within one maneuver) from zero state; the
 metrics are computed the same way.  Caveat: consecutive samples are 0.1 s apart (0.2 s after
@@ -69,7 +78,8 @@ import time
 import numpy as np
 import torch
 
-from tiltctl.learning import envelope, modeldir
+from tiltctl.learning import envelope, modeldir, residual
+from tiltctl.vehicle.params import NOMINAL, VehicleParams
 from tiltctl.vehicle.model import STATE_NAMES
 from tiltctl.learning.nets import (A_INPUTS, DEFAULT_INPUT_MODE, G_INPUTS, ARCHS, count_params, input_features,
                                    make_pdp)
@@ -81,7 +91,10 @@ CONST_REL = 1e-8        # a label column with std <= CONST_REL * (largest column
 # the paper's data size take about 3 minutes (see the module docstring for the measured figures).
 PDP_DEFAULTS = dict(lr=None, lr_min=1e-5, batch_size=256, max_epochs=2000, patience=200,
                     plateau_patience=30, plateau_factor=0.5, weight_decay=0.0, window=16,
-                    inputs=DEFAULT_INPUT_MODE)
+                    inputs=DEFAULT_INPUT_MODE, kernel_l2=1e-4, dg_penalty=1e-3)
+# kernel_l2, dg_penalty: targets="residual" only (the issue-25 study's values): an L2 penalty on the
+# weight matrices and on the G-net's normalised output, so the correction stays the smallest one that
+# explains the measured accelerations.
 # inputs: the nets' input mode (nets.input_map): "wrap" (psi through sin, cos for the G-net; issue 12's
 # envelope study: m5 TT-MAE of the envelope-trained MLP PDP 0.0014 vs 0.0033 without it) or "paper".
 PDP_LR = {"mlp": 5e-3, "lstm": 1e-2}          # lr=None: the per-arch default
@@ -111,7 +124,29 @@ def _progress(iterable, enabled: bool, desc: str):
 
 # ----------------------------------------------------------------------------- data helpers
 
-REQUIRED = {"labels": ("x", "a", "G"), "structured": ("x", "v", "xbar_ddot"), "direct": ("x", "xd", "u")}
+REQUIRED = {"labels": ("x", "a", "G"), "structured": ("x", "v", "xbar_ddot"), "residual": ("x", "v", "xbar_ddot"),
+            "direct": ("x", "xd", "u")}
+TARGETS = ("labels", "structured", "residual")
+
+
+def _without_actuation_errors(dataset, raw: dict) -> dict:
+    """The splits without the flights that flew with actuation errors (meta["challenged_flights"]):
+    those apply commands biased against the logged ones, while v is computed from the logged ones, so
+    their x_bar_ddot is not a + G v of the logged v (the study of issue 25: a residual trained on them
+    learns the bias as dynamics)."""
+    meta = getattr(dataset, "meta", {}) or {}
+    drop = meta.get("challenged_flights", []) if "actuation-error" in meta.get("challenges", []) else []
+    if not drop:
+        return raw
+    out = {}
+    for name, sp in raw.items():
+        keep = ~np.isin(sp["maneuver"], drop) if "maneuver" in sp else np.ones(len(sp["x"]), bool)
+        if not keep.any():
+            raise ValueError(f"dataset split {name!r}: every flight flew with actuation errors; the residual "
+                             "targets need flights without them (collect with --challenged-every > 1)")
+        out[name] = {k: (v[keep] if isinstance(v, np.ndarray) and v.ndim >= 1 and len(v) == len(sp["x"]) else v)
+                     for k, v in sp.items()}
+    return out
 
 
 def _split(dataset, name: str, fields) -> dict:
@@ -292,7 +327,7 @@ def _predict(net, x_phys: np.ndarray, sp=None, stateful=False, window=16) -> np.
 def train_pdp(arch: str, dataset, out_dir=None, *, seed: int = 0, targets: str = "labels",
               max_epochs: int | None = None, patience: int | None = None, half_data: bool = True,
               stateful: bool = False, progress: bool = True, quick: bool = False, threads: int | None = None,
-              **overrides) -> dict:
+              base_model: VehicleParams = NOMINAL, **overrides) -> dict:
     """Train the a-net and the G-net of ``arch`` ("mlp" | "lstm") on ``dataset``; save to ``out_dir``.
 
     Returns {"arch", "targets", "params": {"a", "G"}, "mae": {net: {split: {"mae", "mae_norm", ...}}},
@@ -305,11 +340,11 @@ def train_pdp(arch: str, dataset, out_dir=None, *, seed: int = 0, targets: str =
     """
     if arch not in ARCHS:
         raise ValueError(f"arch: expected one of {ARCHS}, found {arch!r}")
-    if targets not in ("labels", "structured"):
-        raise ValueError(f"targets: expected 'labels' or 'structured', found {targets!r}")
+    if targets not in TARGETS:
+        raise ValueError(f"targets: expected one of {TARGETS}, found {targets!r}")
     if stateful and arch != "lstm":
         raise ValueError("stateful=True needs arch='lstm' (an MLP has no state)")
-    if stateful and targets == "structured":
+    if stateful and targets != "labels":
         raise ValueError("stateful=True is implemented for targets='labels' only")
     unknown = set(overrides) - set(PDP_DEFAULTS)
     if unknown:
@@ -325,9 +360,12 @@ def train_pdp(arch: str, dataset, out_dir=None, *, seed: int = 0, targets: str =
     nthreads = set_threads(threads)
     fields = REQUIRED[targets]
     raw = {s: _split(dataset, s, fields) for s in SPLITS}
+    if targets == "residual":
+        raw = _without_actuation_errors(dataset, raw)
     sp = {"train": _subsample(raw["train"], half_data), "validation": raw["validation"], "test": raw["test"]}
     torch.manual_seed(seed)
-    nets = {"a": make_pdp(arch, "a", cfg["inputs"]), "G": make_pdp(arch, "G", cfg["inputs"])}
+    res = targets == "residual"
+    nets = {"a": make_pdp(arch, "a", cfg["inputs"], residual=res), "G": make_pdp(arch, "G", cfg["inputs"], residual=res)}
     xin = {w: {s: input_features(w, cfg["inputs"], sp[s]["x"]) for s in SPLITS} for w in nets}
     wall, epochs, fits = {}, {}, {}
     window = int(cfg["window"])
@@ -372,6 +410,11 @@ def train_pdp(arch: str, dataset, out_dir=None, *, seed: int = 0, targets: str =
         v = {s: sp[s]["v"] for s in SPLITS}
         xdd = {s: sp[s]["xbar_ddot"] for s in SPLITS}
         a0, spread, g0, g_std = _structured_scaling(v["train"], xdd["train"])
+        if res:
+            # the nets explain what the base model does not: their outputs start at zero and are
+            # scaled to the measured accelerations' spread (the structured scaling without its means)
+            xdd = {s: residual.targets(sp[s]["x"], v[s], xdd[s], base_model) for s in SPLITS}
+            a0, g0 = np.zeros_like(a0), np.zeros_like(g0)
         _set_buffers(nets["a"], xin["a"]["train"], a0, spread)
         _set_buffers(nets["G"], xin["G"]["train"], g0, g_std)
         # Float32 work arrays: za, zg normalised inputs, and the loss in axis-normalised form:
@@ -389,8 +432,16 @@ def train_pdp(arch: str, dataset, out_dir=None, *, seed: int = 0, targets: str =
             ng = nets["G"].forward_normalized(zg[split][sl]).view(-1, 6, 8)
             return base[split][sl] + sa * na + (ng * sv[split][sl]).sum(-1)
 
+        kernels = [p for n in nets.values() for p in n.parameters() if p.ndim == 2]
+        l2, dg_pen = (float(cfg["kernel_l2"]), float(cfg["dg_penalty"])) if res else (0.0, 0.0)
+
         def loss_fn(idx):
-            return (resid("train", idx) ** 2).mean()
+            loss = (resid("train", idx) ** 2).mean()
+            if l2:        # residual: the smallest correction that explains the data
+                loss = loss + l2 * sum((k ** 2).sum() for k in kernels)
+            if dg_pen:    # ... and dG only where a v-dependent error needs it
+                loss = loss + dg_pen * (nets["G"].forward_normalized(zg["train"][idx]) ** 2).mean()
+            return loss
 
         def val_fn():
             with torch.no_grad():
@@ -399,7 +450,7 @@ def train_pdp(arch: str, dataset, out_dir=None, *, seed: int = 0, targets: str =
         params = list(nets["a"].parameters()) + list(nets["G"].parameters())
         fits["joint"], best = _fit(params, loss_fn, len(za["train"]), val_fn,
                                    lambda: {w: copy.deepcopy(n.state_dict()) for w, n in nets.items()},
-                                   seed=seed, progress=progress, desc=f"pdp {arch} structured", **cfg)
+                                   seed=seed, progress=progress, desc=f"pdp {arch} {targets}", **cfg)
         for w, n in nets.items():
             n.load_state_dict(best[w])
         wall["a"] = wall["G"] = wall["joint"] = time.perf_counter() - t0
@@ -408,7 +459,12 @@ def train_pdp(arch: str, dataset, out_dir=None, *, seed: int = 0, targets: str =
     # ---- metrics (float64, physical and normalised)
     mae = {}
     preds = {w: {s: _predict(net, xin[w][s], sp[s], stateful, window) for s in SPLITS} for w, net in nets.items()}
-    for w in nets:
+    if res:   # the whole a and G: the base model plus the nets' corrections
+        for s in SPLITS:
+            a_b, g_b = residual.base_affine(sp[s]["x"], base_model)
+            preds["a"][s] = preds["a"][s] + a_b
+            preds["G"][s] = preds["G"][s] + g_b.reshape(len(g_b), -1)
+    for w in nets:   # against labels (the nominal model's: the truth only for data flown on the nominal vehicle)
         key = "a" if w == "a" else "G"
         if key in sp["train"]:
             lab_tr = sp["train"][key].reshape(len(sp["train"][key]), -1)
@@ -420,6 +476,14 @@ def train_pdp(arch: str, dataset, out_dir=None, *, seed: int = 0, targets: str =
                 s: _mae_report(np.broadcast_to(lab_tr.mean(0), sp[s][key].reshape(len(sp[s][key]), -1).shape),
                                sp[s][key].reshape(len(sp[s][key]), -1), ref_std, mask)["mae_norm"]
                 for s in SPLITS if key in sp[s]}
+    if res:
+        # reference: the base model alone (the nominal SMC's own model), which the nets must improve on
+        mae["base_model"] = {"accel": {}}
+        for s in SPLITS:
+            a_b, g_b = residual.base_affine(sp[s]["x"], base_model)
+            spread_s = sp["train"]["xbar_ddot"].std(0)
+            mae["base_model"]["accel"][s] = _mae_report(a_b + np.einsum("nkj,nj->nk", g_b, sp[s]["v"]),
+                                                        sp[s]["xbar_ddot"], spread_s, spread_s > 0)
     if targets == "structured":
         # reference: the best constant model x_bar_ddot ~ a0 + G0 v (global least squares), which is
         # also what the output scalings start from; the nets should beat it by a wide margin
@@ -465,7 +529,7 @@ def train_pdp(arch: str, dataset, out_dir=None, *, seed: int = 0, targets: str =
         metrics = {k: result[k] for k in ("mae", "epochs", "wall_s", "best_epoch", "n_samples")}
         modeldir.save_pdp(out_dir, nets["a"], nets["G"], arch=arch, stateful=stateful, metrics=metrics,
                           config=config, envelope=result["envelope"], dataset_meta=dict(getattr(dataset, "meta", {}) or {}),
-                          dataset_sha256=dataset_hash(dataset))
+                          dataset_sha256=dataset_hash(dataset), base=base_model if res else None)
         result["out_dir"] = str(out_dir)
     return result
 

@@ -46,8 +46,9 @@ def cmd_simulate(args) -> dict:
         plant_model = args.plant_model or model_dir
         if not plant_model:
             raise CliError("--plant learned needs --model DIR (or --plant-model DIR): a trained PDP model directory")
-        net_a, net_g, _ = load_pdp(plant_model)
-        plant = LearnedPlant(net_a, net_g, ch, [args.seed])
+        from tiltctl.learning.residual import base_params
+        net_a, net_g, plant_meta = load_pdp(plant_model)
+        plant = LearnedPlant(net_a, net_g, ch, [args.seed], base=base_params(plant_meta))
     results, wall = sim.simulate(ctrl, [traj], [args.seed], args.duration, ch, log_every=10,
                                  progress=not args.no_progress, plant=plant)
     r = results[0]
@@ -145,7 +146,8 @@ def cmd_train(args) -> dict:
         if args.what == "direct" and value is not None:
             raise CliError(f"{flag} applies to train pdp only")
     if args.logs and args.targets == "labels":
-        raise CliError("--logs trains on --targets structured (a log has no a and G labels), found --targets labels")
+        raise CliError("--logs trains on measured accelerations (--targets residual or structured: a log has no "
+                       "a and G labels), found --targets labels")
     ds = log_training_set(args.logs, args.data) if args.logs else dataset.load(args.data or build_path("data"))
     # flown on another vehicle than the nominal model (or logged): learn what was measured, never the
     # nominal model's labels, which would only copy what the exact SMC already knows
@@ -153,7 +155,7 @@ def cmd_train(args) -> dict:
     if measured and args.targets == "labels" and not args.logs:
         print(f"warning: {args.data}: flown on vehicle {ds.meta['vehicle']['name']!r}, but --targets labels fits the "
               "nominal model's a and G, not that vehicle", file=sys.stderr)
-    targets = args.targets or ("structured" if measured else "labels")
+    targets = args.targets or ("residual" if measured else "labels")
     default = f"{args.what}-{args.arch}" + ("-logs" if args.logs else "")
     out = Path(args.out) if args.out else build_path("models", default)
     if args.what == "pdp":
@@ -370,13 +372,16 @@ def register(sub) -> None:
     p.add_argument("--logs", nargs="+", metavar="FILE",
                    help="train pdp from flight logs instead of a data set: PX4 ULog (.ulg), ArduPilot DataFlash "
                         "(.bin) or MAVLink .tlog, told apart by their first bytes (topics and frames: README, "
-                        "'Flight logs'); the last file validates, the others train; implies --targets structured")
+                        "'Flight logs'); the last file validates, the others train; implies --targets residual")
     p.add_argument("--out", metavar="DIR", help="model directory (default build/models/<what>-<arch>, "
                    "<what>-<arch>-logs with --logs)")
-    p.add_argument("--targets", choices=("labels", "structured"), default=None,
+    p.add_argument("--targets", choices=("labels", "structured", "residual"), default=None,
                    help="labels: the nominal model's a and G (the default for data flown on the nominal "
-                        "vehicle); structured: only the measured x_bar_ddot = a + G v (the default with --logs and "
-                        "for data collected with --vehicle on another vehicle)")
+                        "vehicle); residual: the nets learn what the nominal model gets wrong about the measured "
+                        "x_bar_ddot (a = a_nom + da, G = G_nom + dG; smaller nets, the nominal model compiled in "
+                        "beside them; the default with --logs and for data collected with --vehicle on another "
+                        "vehicle); structured: a and G whole from the measured x_bar_ddot = a + G v (unidentifiable "
+                        "from one controller's flights: README, 'Your vehicle')")
     p.add_argument("--inputs", choices=("wrap", "paper"), default=None,
                    help="train pdp: the nets' inputs. wrap (default): the G-net takes psi as sin psi, cos psi, so it "
                         "is periodic in yaw as G is; paper: the state itself, as the paper (psi raw, the G-net "
