@@ -24,13 +24,15 @@
 #
 # GEN_DIR   folder with the exported controller (tilt_ctl_model.h and the .c files to compile)
 # BUILD_DIR output folder (default ../build/fw); the MAVLink C headers are generated into
-#           $(BUILD_DIR)/mavlink at build time, never committed
+#           $(MAVDIR) at build time, never committed
+# MAVDIR    folder of the generated MAVLink C headers (default $(BUILD_DIR)/mavlink; hil/build.py
+#           passes one folder per dialect and pymavlink, shared by every build tree: mavlink_dir())
 # MAVGEN    the Python that runs pymavlink's mavgen (default ../.venv/bin/python)
 # M4F_EXTRA extra compiler flags for every bare-metal board's objects (tests use -DTILT_MPS2_FAULT_TEST)
 # HOST_EXTRA extra compiler flags for the host build (hil/build.py passes -mfma when the CPU has FMA)
 #
 # mavgen resolves <include> relative to the dialect's folder, so the rule copies tiltctl.xml next to
-# copies of pymavlink's common.xml, standard.xml and minimal.xml in $(BUILD_DIR)/mavlink/xml.
+# copies of pymavlink's common.xml, standard.xml and minimal.xml in $(MAVDIR)/xml.
 
 HERE      := $(abspath $(dir $(lastword $(MAKEFILE_LIST))))
 BUILD_DIR ?= $(HERE)/../build/fw
@@ -42,7 +44,8 @@ ifneq ($(GEN_DIR),)
 override GEN_DIR := $(abspath $(GEN_DIR))
 endif
 
-MAVDIR    := $(BUILD_DIR)/mavlink
+MAVDIR    ?= $(BUILD_DIR)/mavlink
+override MAVDIR := $(abspath $(MAVDIR))
 MAVHDR    := $(MAVDIR)/tiltctl/mavlink.h
 XML       := $(HERE)/proto/tiltctl.xml
 

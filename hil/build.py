@@ -13,6 +13,11 @@ own build tree, and a re-export that adds or drops a source gets a fresh one (ma
 files of the old tree would name a source that is gone); make rebuilds what changed. Missing
 tools raise ToolchainError (never a silent skip).
 
+The MAVLink C headers are generated once per dialect and pymavlink (``mavlink_dir()``: the hash of
+firmware_c/proto/tiltctl.xml, the pymavlink definitions it includes and pymavlink's place, as
+hil/protocol.py keys its own) into build/fw/mavlink/<hash>/, under a lock, and every build tree
+includes them from there (the Makefile's MAVDIR): mavgen took about 1 s of every fresh build tree.
+
 The host firmware is built by clang (tiltctl.common.toolchain.HOST_FIRMWARE_CC) while SIL is built by
 gcc (HOST_CC): the host's bit-exact verdict then crosses compilers as well as the link.
 
@@ -60,6 +65,19 @@ def build_dir_for(gen_dir: Path) -> Path:
     return build_path("fw", key)
 
 
+def mavlink_dir() -> Path:
+    """The generated MAVLink C headers shared by every build tree (generated here when missing or
+    older than the dialect; the board builds then only read them)."""
+    from hil.protocol import _digest, file_lock
+    mdir = build_path("fw", "mavlink", _digest())
+    with file_lock(mdir.parent / f"{mdir.name}.lock"):
+        cmd = ["make", "-s", "-C", str(FIRMWARE), "mavlink", f"MAVDIR={mdir}", f"MAVGEN={sys.executable}"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise BuildError(f"{' '.join(cmd)} failed:\n{proc.stdout}\n{proc.stderr}")
+    return mdir
+
+
 def build_firmware(target: str, gen_dir: Path, build_dir: Path | None = None,
                    make_vars: dict[str, str] | None = None) -> Path:
     if target not in OUTPUT:
@@ -71,7 +89,7 @@ def build_firmware(target: str, gen_dir: Path, build_dir: Path | None = None,
     if target == "host":
         make_vars = {"HOST_CC": HOST_FIRMWARE_CC, "HOST_EXTRA": " ".join(host_fma_flags()), **(make_vars or {})}
     cmd = ["make", "-C", str(FIRMWARE), target, f"GEN_DIR={Path(gen_dir).resolve()}",
-           f"BUILD_DIR={bdir}", f"MAVGEN={sys.executable}",
+           f"BUILD_DIR={bdir}", f"MAVGEN={sys.executable}", f"MAVDIR={mavlink_dir()}",
            *[f"{k}={v}" for k, v in (make_vars or {}).items()]]
     from hil.protocol import file_lock
     with file_lock(bdir / ".lock"):  # parallel test runs share the build tree

@@ -1,4 +1,4 @@
-"""Static checks of the firmware and a generated controller (build/gen/exact):
+"""Static checks of the firmware and a generated controller (tests/shared_gen.py's exact export):
 
 * cppcheck --enable=warning,style,performance,portability --error-exitcode=1 over firmware_c/ (loop,
   math, boards, fuzz target) and the generated C, clean; every suppression is file-scoped and
@@ -24,7 +24,6 @@ import pytest
 REPO = Path(__file__).resolve().parent.parent
 FW = REPO / "firmware_c"
 SUPP = FW / "cppcheck.supp"
-EXACT = REPO / "build" / "gen" / "exact"
 ENFORCED_MISRA = ("17.2", "18.8", "21.3", "21.6", "15.1", "21.4", "21.5", "17.1")
 BANNED = re.compile(r"\b(malloc|calloc|realloc|free|printf|fprintf|sprintf|puts|alloca)\s*\(")
 
@@ -37,8 +36,8 @@ def _tool(name: str) -> str:
 
 
 def exact_gen_dir() -> Path:
-    from tiltctl.app.export import exact_controller
-    return exact_controller(EXACT)
+    from shared_gen import exact_gen
+    return exact_gen()
 
 
 def _sources(gen: Path) -> list[Path]:
@@ -145,7 +144,7 @@ def test_no_banned_identifiers():
 
 def test_m4f_budget_with_the_real_controller(tmp_path):
     """Flash, RAM, worst-case stack (call graph) and per-step instructions of the M4F firmware with
-    build/gen/exact linked in, against hil/budgets/m4f.json."""
+    the shared exact export (tests/shared_gen.py) linked in, against hil/budgets/m4f.json."""
     _tool("arm-none-eabi-gcc")
     _tool("arm-none-eabi-size")
     _tool("qemu-system-arm")

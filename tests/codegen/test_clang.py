@@ -5,7 +5,7 @@ import subprocess
 
 import pytest
 
-from tiltctl.app.export import exact_controller
+from shared_gen import exact_gen
 from tiltctl.common.toolchain import FIRMWARE, STRICT_WARNINGS
 
 
@@ -14,7 +14,7 @@ from tiltctl.common.toolchain import FIRMWARE, STRICT_WARNINGS
 def test_generated_c_is_clang_clean(target, tmp_path):
     if shutil.which("clang") is None:
         pytest.fail("clang is required (make setup installs it)", pytrace=False)
-    gen = exact_controller()
+    gen = exact_gen()
     for src in sorted(gen.glob("*.c")):
         cmd = ["clang", *target, *STRICT_WARNINGS, "-ffp-contract=off", "-fno-math-errno", "-O2",
                f"-I{gen}", f"-I{FIRMWARE}", "-c", str(src), "-o", str(tmp_path / (src.stem + ".o"))]

@@ -1,4 +1,4 @@
-"""Bad numbers into the generated controller (build/gen/exact, the exact-model SMC), through the SIL.
+"""Bad numbers into the generated controller (the exact-model SMC, tests/shared_gen.py's export), through the SIL.
 
 The contract (firmware_c/tilt_ctl_api.h): whatever the input, tilt_ctl_step writes a finite command,
 w in [0, w_max], and a status in {TILT_OK 0, TILT_SATURATED 1, TILT_REJECTED_INPUT -1, TILT_SINGULAR -2};
@@ -28,8 +28,6 @@ from hypothesis import strategies as st
 from tiltctl.common import toolchain
 from hil.sil import FIRMWARE, SilController
 
-REPO = Path(__file__).resolve().parent.parent.parent
-EXACT = REPO / "build" / "gen" / "exact"
 STATUSES = {0, 1, -1, -2}
 FP = ctypes.POINTER(ctypes.c_float)
 TRAJ = {"amplitude": [0.5, 0.4, 0.3, 0.1, 0.1, 0.2], "frequency": [1.0, 2.0, 0.5, 3.0, 1.5, 0.7],
@@ -42,8 +40,8 @@ def _require(tool):
 
 
 def exact_gen_dir() -> Path:
-    from tiltctl.app.export import exact_controller
-    return exact_controller(EXACT)
+    from shared_gen import exact_gen
+    return exact_gen()
 
 
 def _define(name: str) -> float:
@@ -174,7 +172,7 @@ void tilt_model_affine(const float x[12], float a[6], float g[48])
 
 @pytest.fixture(scope="module")
 def law_lib(tmp_path_factory):
-    """tilt_smc_law + tilt_model_affine of build/gen/exact, for direct calls."""
+    """tilt_smc_law + tilt_model_affine of the exact export, for direct calls."""
     _require("gcc")
     gen = exact_gen_dir()
     out = tmp_path_factory.mktemp("law") / "liblaw.so"
@@ -235,7 +233,7 @@ def test_law_reports_a_singular_g_through_its_pivot(law_lib, limits):
 
 @pytest.fixture(scope="module")
 def singular_ctl(tmp_path_factory):
-    """The real status rules (firmware_c/tilt_ctl.c) and build/gen/exact's model unit and law, linked
+    """The real status rules (firmware_c/tilt_ctl.c) and the exact export's model unit and law, linked
     with a stub a(x), G(x) (in place of the exact model) that returns a singular G on demand."""
     _require("gcc")
     gen = exact_gen_dir()

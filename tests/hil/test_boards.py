@@ -22,7 +22,7 @@ from hil.compare import compare_runs
 from hil.plant_link import PlantLink, traj_dict
 from hil.targets import run_target
 from hil_support import require_tool
-from tiltctl.app import cli, export
+from tiltctl.app import cli
 from tiltctl.vehicle.plant import Challenges
 from tiltctl.vehicle.trajectory import maneuver
 
@@ -41,10 +41,9 @@ def tools():
 
 
 @pytest.fixture(scope="module")
-def exact_gen(tmp_path_factory, tools):
-    d = tmp_path_factory.mktemp("boards_exact")
-    export.export(None, d, exact=True)
-    return d
+def exact_gen(tools):
+    from shared_gen import exact_gen
+    return exact_gen()
 
 
 @pytest.fixture(scope="module")
@@ -52,9 +51,8 @@ def lstm_gen(tmp_path_factory, tools):
     from tiltctl.learning.modeldir import save_pdp
     model = save_pdp(tmp_path_factory.mktemp("boards_model") / "pdp-lstm", make_net("lstm", "a", 1),
                      make_net("lstm", "G", 2), arch="lstm")
-    d = tmp_path_factory.mktemp("boards_lstm")
-    export.export(model, d, measure=False)
-    return d
+    from shared_gen import exported
+    return exported("lstm", model, measure=False)
 
 
 def fly_every_level(gen: Path, n_steps: int, man: int = 5) -> dict:

@@ -1,5 +1,5 @@
 """Reliability of the link: seeded fault injection (hil/faults.py) on a real generated controller
-(the exact-model SMC in build/gen/exact), on the host firmware (pty) and on the M4F (QEMU).
+(the exact-model SMC, tests/shared_gen.py's export), on the host firmware (pty) and on the M4F (QEMU).
 
 Every injected fault must be recovered without changing a bit of the flight (compared with the
 in-process SIL run), and the faults must reconcile with the recoveries counted on both sides
@@ -20,15 +20,14 @@ from hil.plant_link import PlantLink, traj_dict
 from hil.sil import SilController, run_sil
 from hil.targets import run_target
 from hil.transports import PtyTransport, QemuTransport
-from hil_support import REPO, record_figure, require_tool
+from hil_support import record_figure, require_tool
 
-EXACT = REPO / "build" / "gen" / "exact"
 DT = 1e-3
 
 
 def exact_gen_dir() -> Path:
-    from tiltctl.app.export import exact_controller
-    return exact_controller(EXACT)
+    from shared_gen import exact_gen
+    return exact_gen()
 
 
 def _scenario():

@@ -53,9 +53,9 @@ def test_runtime_and_generated_c_clean_under_strict_warnings(tmp_path):
     require_tool("gcc")
     require_tool("clang")
     require_tool("arm-none-eabi-gcc")
-    from tiltctl.app.export import exact_controller
     from tiltctl.common.paths import RUNTIME_SOURCES
-    gen = exact_controller()
+    from shared_gen import exact_gen
+    gen = exact_gen()
     fw = REPO / "firmware_c"
     srcs = [*sorted(gen.glob("*.c")), *[fw / f for f in RUNTIME_SOURCES]]
     for std in ("-std=c99", "-std=c11"):

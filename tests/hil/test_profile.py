@@ -25,10 +25,9 @@ N_STEPS = 40
 
 
 @pytest.fixture(scope="module")
-def exact_gen(tmp_path_factory):
-    d = tmp_path_factory.mktemp("prof_exact")
-    export.export(None, d, exact=True)
-    return d
+def exact_gen():
+    from shared_gen import exact_gen
+    return exact_gen()
 
 
 @pytest.fixture(scope="module")
@@ -36,9 +35,8 @@ def lstm_gen(tmp_path_factory):
     from tiltctl.learning.modeldir import save_pdp
     model = save_pdp(tmp_path_factory.mktemp("prof_model") / "pdp-lstm", make_net("lstm", "a", 1),
                      make_net("lstm", "G", 2), arch="lstm")
-    d = tmp_path_factory.mktemp("prof_lstm")
-    export.export(model, d, measure=False, kernel="reference")    # the kernel that calls its activations
-    return d
+    from shared_gen import exported
+    return exported("lstm", model, measure=False, kernel="reference")    # the kernel that calls its activations
 
 
 @pytest.fixture(scope="module")
@@ -46,9 +44,8 @@ def lstm_fast_gen(tmp_path_factory):
     from tiltctl.learning.modeldir import save_pdp
     model = save_pdp(tmp_path_factory.mktemp("prof_model_fast") / "pdp-lstm", make_net("lstm", "a", 1),
                      make_net("lstm", "G", 2), arch="lstm")
-    d = tmp_path_factory.mktemp("prof_lstm_fast")
-    export.export(model, d, measure=False, kernel="fast")
-    return d
+    from shared_gen import exported
+    return exported("lstm", model, measure=False, kernel="fast")
 
 
 def _profile(gen, tmp_path_factory):

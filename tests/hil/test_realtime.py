@@ -25,7 +25,7 @@ from hil.transports import TransportWrapper
 from hil.sil import SilController, run_sil
 from hil_support import require_tool
 from test_verdicts import at_call, variant
-from tiltctl.app import cli, export, hil_run
+from tiltctl.app import cli, hil_run
 from tiltctl.vehicle.trajectory import maneuver
 
 DT = 1e-3
@@ -33,11 +33,10 @@ STEP_IN_ID = 42502   # firmware_c/proto/tiltctl.xml
 
 
 @pytest.fixture(scope="module")
-def exact_gen(tmp_path_factory):
+def exact_gen():
     require_tool("gcc")
-    d = tmp_path_factory.mktemp("rt_exact")
-    export.export(None, d, exact=True)
-    return d
+    from shared_gen import exact_gen
+    return exact_gen()
 
 
 def rt_run(gen, target="host", duration=1.0, limit=None, transport=None, **kw):

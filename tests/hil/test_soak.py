@@ -11,17 +11,18 @@ import pytest
 
 import hil.faults as faults
 from hil.plant_link import PlantLink, traj_dict
-from test_verdicts import EXACT, UncountedFault, exact, one_gain_changed, run_cli, variant  # noqa: F401
+from test_verdicts import UncountedFault, exact, one_gain_changed, run_cli, variant  # noqa: F401
 from tiltctl.app import soak
 from tiltctl.app.hil_run import ControllerArtefact, Flight
 from tiltctl.vehicle.plant import Challenges
 from tiltctl.vehicle.trajectory import maneuver
 
-SOAK = ["soak", "--gen", str(EXACT), "--maneuver", "1", "--json", "--no-progress"]
+def soak_args(gen) -> list:
+    return ["soak", "--gen", str(gen), "--maneuver", "1", "--json", "--no-progress"]
 
 
 def test_soak_holds_and_reports_memory(exact, capsys, monkeypatch):
-    code, r, _ = run_cli(SOAK + ["--duration", "3", "--fault-rate", "0.02", "--sample-every", "500"],
+    code, r, _ = run_cli(soak_args(exact) + ["--duration", "3", "--fault-rate", "0.02", "--sample-every", "500"],
                          capsys, monkeypatch)
     assert code == 0 and r["verdict"]["holds"] is True
     assert r["steps"] == 3000 and r["bit_exact"] and r["mismatches"] == 0 and r["faults_match"]
@@ -34,14 +35,14 @@ def test_soak_holds_and_reports_memory(exact, capsys, monkeypatch):
 
 def test_soak_one_constant_differs_exit_1(exact, tmp_path, capsys, monkeypatch):
     fw = variant(exact, tmp_path / "k", one_gain_changed)
-    code, r, _ = run_cli(SOAK + ["--duration", "0.3"], capsys, monkeypatch, firmware_gen=fw)
+    code, r, _ = run_cli(soak_args(exact) + ["--duration", "0.3"], capsys, monkeypatch, firmware_gen=fw)
     assert code == 1 and r["bit_exact"] is False and r["mismatches"] > 0
     assert r["first_mismatch"]["field"].startswith(("w", "beta")) and "not bit-exact" in r["verdict"]["failed"][0]
 
 
 def test_soak_uncounted_fault_exit_1(exact, capsys, monkeypatch):
     monkeypatch.setattr(faults, "FaultyTransport", UncountedFault)
-    code, r, _ = run_cli(SOAK + ["--duration", "0.3", "--fault-rate", "0.02", "--fault-seed", "3"],
+    code, r, _ = run_cli(soak_args(exact) + ["--duration", "0.3", "--fault-rate", "0.02", "--fault-seed", "3"],
                          capsys, monkeypatch)
     assert code == 1 and r["bit_exact"] and r["faults_match"] is False
     assert "target_bad_crc" in r["fault_accounting"]["mismatched"]
@@ -142,7 +143,7 @@ def test_soak_status_only_mismatch_exit_1(exact, tmp_path, capsys, monkeypatch):
     status differs, and the soak's step-by-step check fails on it (exit 1)."""
     from test_verdicts import always_saturated
     fw = variant(exact, tmp_path / "sat", always_saturated)
-    code, r, _ = run_cli(SOAK + ["--duration", "0.3"], capsys, monkeypatch, firmware_gen=fw)
+    code, r, _ = run_cli(soak_args(exact) + ["--duration", "0.3"], capsys, monkeypatch, firmware_gen=fw)
     assert code == 1 and r["bit_exact"] is False and r["faults_match"] is True
     assert r["mismatches"] == r["steps"] == 300                 # every step, and only its status
     assert r["status_counts"] == {"1": 300} and r["step_cost_max"] > 0       # the target's statuses and costs

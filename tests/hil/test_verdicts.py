@@ -17,17 +17,14 @@ import numpy as np
 import pytest
 
 from hil.faults import FaultyTransport
-from hil_support import REPO, require_tool
+from hil_support import require_tool
 from tiltctl.app import cli
-
-EXACT = REPO / "build" / "gen" / "exact"
-
 
 @pytest.fixture(scope="module")
 def exact():
     require_tool("gcc")
-    from tiltctl.app.export import exact_controller
-    return exact_controller(EXACT)
+    from shared_gen import exact_gen
+    return exact_gen()
 
 
 def variant(src: Path, dst: Path, edit) -> Path:
@@ -77,17 +74,18 @@ def run_cli(argv, capsys, monkeypatch, firmware_gen: Path | None = None):
     return code, (json.loads(lines[-1]) if code in (0, 1) and lines else None), err
 
 
-HIL = ["hil", "--gen", str(EXACT), "--maneuver", "1", "--duration", "0.2", "--json", "--no-progress"]
+def hil_args(gen: Path) -> list:
+    return ["hil", "--gen", str(gen), "--maneuver", "1", "--duration", "0.2", "--json", "--no-progress"]
 
 
 def test_same_controller_exit_0(exact, capsys, monkeypatch):
-    code, r, _ = run_cli(HIL + ["--target", "host"], capsys, monkeypatch)
+    code, r, _ = run_cli(hil_args(exact) + ["--target", "host"], capsys, monkeypatch)
     assert code == 0 and r["bit_exact"] is True and r["verdict"]["holds"] is True
 
 
 def test_one_constant_differs_exit_1(exact, tmp_path, capsys, monkeypatch):
     fw = variant(exact, tmp_path / "k", one_gain_changed)
-    code, r, _ = run_cli(HIL + ["--target", "host"], capsys, monkeypatch, firmware_gen=fw)
+    code, r, _ = run_cli(hil_args(exact) + ["--target", "host"], capsys, monkeypatch, firmware_gen=fw)
     assert code == 1 and r["bit_exact"] is False and r["exit_status"] == 1
     assert r["first_mismatch"]["field"].startswith(("w", "beta"))
     assert "not bit-exact" in r["verdict"]["failed"][0]
@@ -99,7 +97,7 @@ def test_status_only_mismatch_exit_1(exact, tmp_path, capsys, monkeypatch, targe
         require_tool("arm-none-eabi-gcc")
         require_tool("qemu-system-arm")
     fw = variant(exact, tmp_path / "sat", always_saturated)
-    code, r, _ = run_cli(HIL + ["--target", target], capsys, monkeypatch, firmware_gen=fw)
+    code, r, _ = run_cli(hil_args(exact) + ["--target", target], capsys, monkeypatch, firmware_gen=fw)
     assert code == 1 and r["bit_exact"] is False
     assert r["first_mismatch"]["field"] == "status" and r["first_mismatch"] == {
         "step": 0, "field": "status", "a": 0, "b": 1, "a_hex": "0x00000000", "b_hex": "0x00000001"}
@@ -108,7 +106,7 @@ def test_status_only_mismatch_exit_1(exact, tmp_path, capsys, monkeypatch, targe
 
 def test_killed_firmware_exit_3(exact, tmp_path, capsys, monkeypatch):
     fw = variant(exact, tmp_path / "trap", at_call(30, "__builtin_trap();"))
-    code, r, err = run_cli(HIL + ["--target", "host"], capsys, monkeypatch, firmware_gen=fw)
+    code, r, err = run_cli(hil_args(exact) + ["--target", "host"], capsys, monkeypatch, firmware_gen=fw)
     assert code == 3 and r is None
     assert "the target failed" in err and "exited with status" in err and "killed by a signal" in err
     assert "TILT_STEP_OUT(step 28" in err       # the last frames the host received
@@ -116,7 +114,7 @@ def test_killed_firmware_exit_3(exact, tmp_path, capsys, monkeypatch):
 
 def test_hung_firmware_exit_3(exact, tmp_path, capsys, monkeypatch):
     fw = variant(exact, tmp_path / "hang", at_call(30, "for (;;) { }"))
-    code, r, err = run_cli(HIL + ["--target", "host"], capsys, monkeypatch, firmware_gen=fw)
+    code, r, err = run_cli(hil_args(exact) + ["--target", "host"], capsys, monkeypatch, firmware_gen=fw)
     assert code == 3 and r is None
     assert "no TILT_STEP_OUT" in err and "still running (it stopped answering)" in err
 
@@ -137,7 +135,7 @@ def test_high_fault_rates_exit_0_and_match(exact, capsys, monkeypatch, target, r
     if target == "m4f":
         require_tool("arm-none-eabi-gcc")
         require_tool("qemu-system-arm")
-    argv = ["hil", "--gen", str(EXACT), "--maneuver", "5", "--duration", str(steps / 1000), "--json",
+    argv = ["hil", "--gen", str(exact), "--maneuver", "5", "--duration", str(steps / 1000), "--json",
             "--no-progress", "--target", target, "--fault-rate", str(rate), "--fault-seed", str(seed)]
     code, r, _ = run_cli(argv, capsys, monkeypatch)
     assert (code, r["bit_exact"], r["faults_match"]) == (0, True, True), r.get("fault_accounting")

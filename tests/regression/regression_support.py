@@ -29,8 +29,8 @@ def require_tool(tool: str) -> str:
 
 
 def exact_gen_dir() -> Path:
-    from tiltctl.app.export import exact_controller
-    return exact_controller()
+    from shared_gen import exact_gen
+    return exact_gen()
 
 
 def host_firmware() -> Path:

@@ -14,8 +14,8 @@ REPO = Path(__file__).resolve().parent.parent.parent.parent
 
 
 def _exact() -> Path:
-    from tiltctl.app.export import exact_controller
-    return exact_controller()
+    from shared_gen import exact_gen
+    return exact_gen()
 
 
 def test_garbage_bytes_between_frames_are_counted_exactly():
