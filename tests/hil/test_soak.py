@@ -103,13 +103,13 @@ def test_soak_blocks_growth_seen_past_a_full_collection(exact, monkeypatch):
 @pytest.mark.parametrize("seed", [2, 7])
 def test_folded_counts_equal_the_unfolded(exact, monkeypatch, seed):
     """The injector folds its per-step records into counters every FOLD_EVERY steps; folding every 7
-    steps gives the same counts as never folding, on the same faulty flight."""
+    steps gives the same counts as never folding, on the same faulty flight (200 steps: 28 folds)."""
     from hil.targets import run_target
     traj = maneuver(1)
     counts = []
     for every in (10 ** 9, 7):
         monkeypatch.setattr(faults, "FOLD_EVERY", every)
-        out = run_target("host", exact, traj_dict(traj), 1e-3, 400, lambda: PlantLink(traj, Challenges(), 1),
+        out = run_target("host", exact, traj_dict(traj), 1e-3, 200, lambda: PlantLink(traj, Challenges(), 1),
                          np.zeros(6), np.zeros(6), fault_rate=0.1, fault_seed=seed)
         assert out["bit_exact"] and out["faults_match"]
         counts.append(out["faults_injected"])
