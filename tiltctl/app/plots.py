@@ -155,3 +155,27 @@ def samples_figure(points: list[dict], path, budget: int = 10_000) -> Path:
                  fontsize=9)
     fig.tight_layout()
     return _save(fig, path)
+
+
+def learning_curve_figure(curves: dict, path, levels: dict | None = None) -> Path:
+    """The residual PDP's median TT-MAE ratio to the nominal SMC (flights without challenges) against
+    the minutes of training flight it learnt from, per vehicle; dashed: that vehicle's oracle and
+    identified model at the full data set."""
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    for i, (v, pts) in enumerate(curves.items()):
+        color = f"C{i}"
+        xs = [p["flight_s"] / 60.0 for p in pts]
+        ys = [np.nan if p.get("vs_smc") is None else p["vs_smc"] for p in pts]
+        ax.plot(xs, ys, "o-", color=color, label=f"{v}: residual PDP")
+        for c, ls in (("oracle", "--"), ("identified", ":")):
+            y = (levels or {}).get(v, {}).get(c)
+            if y is not None:
+                ax.axhline(y, color=color, ls=ls, lw=1, label=f"{v}: {c}")
+    ax.axhline(1.0, color="k", lw=0.8, label="nominal SMC")
+    ax.set_xscale("log")
+    ax.set_xlabel("training flight (minutes of the nominal SMC's envelope flights)")
+    ax.set_ylabel("median TT-MAE / nominal SMC's")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return _save(fig, path)

@@ -430,35 +430,66 @@ def _budget_boards(budgets: dict) -> str:
 
 def render_vehicle(d: dict) -> tuple[str, str]:
     from tiltctl.app.reproduce_vehicle import ORACLE_WITHIN
-    fits = []
-    for v, f in d["identify"].items():
-        fits.append([v, f["samples"], f"{f['flight_s']:.0f}",
-                     ", ".join(f"{k} {100 * e:.2g} %" for k, e in f["ratio_error"].items())])
-    rows = [[r["vehicle"], r["where"], r["plant"], fmt(r["smc"]), fmt(r["identified"]), fmt(r["oracle"]),
-             f"{r['vs_smc']:.2f}", f"{r['vs_oracle']:.2f}",
-             " / ".join(f"{r['diverged'][k]}" for k in ("smc", "identified", "oracle")) + f" of {r['n']}",
-             f"{'yes' if r['reached'] else 'no'} (<= {1 - r['target_below']:.2f}x SMC, <= {ORACLE_WITHIN}x oracle)",
-             "yes" if r["oracle_reaches"] else "no"]
-            for r in d["rows"]]
-    missed = [r for r in d["rows"] if not r["reached"]]
-    also = sum(not r["oracle_reaches"] for r in missed)
-    body = ("Each vehicle (the paper's parameter changes at scale 1, `paper`, and 2, `paper-x2`) is flown by the "
-            "nominal-model SMC on random envelope trajectories without challenges (actuation errors would bias the "
-            "applied commands against the logged ones); `tiltctl identify` fits its parameters to the "
-            "accelerations those flights measured; the SMC told them "
-            "(`--model-params`, the exact controller's C) flies beside the nominal SMC and the oracle (told the "
-            f"true parameters): the test maneuver for {d['m5_duration_s']:g} s (seed 1) and {d['envelope_n']} "
-            f"envelope trajectories for {d['envelope_duration_s']:g} s (median), without and with the other "
-            "challenges (motor lag, servo slew, actuation errors, wind).\n\n"
-            + table(["vehicle", "samples identified from", "flight s", "error of the ratios that act"], fits)
-            + "\n\n" + table(["vehicle", "trajectories", "plant", "nominal SMC", "identified", "oracle",
-                               "identified / nominal", "identified / oracle", "diverged (SMC / identified / oracle)",
-                               "issue 25's target", "the oracle below the nominal SMC by as much"], rows)
-            + f"\n\nThe target is missed in {len(missed)} of {len(d['rows'])} rows; in {also} of them the oracle, "
-              "told the true parameters, is not that far below the nominal SMC either, so no model of the vehicle "
-              "can reach it under this law. (A study of issue 25 found why on the envelope: on its large yaw sweeps "
-              "the true vehicle has less yaw authority, the right model asks for tilt rates past the slew-aware "
-              "allocation's 150 deg/s and the clamp costs yaw; the slew law is issue 26.)")
+
+    def r2(v):
+        return "-" if v is None else f"{v:.2f}"
+    named = {v: x for v, x in d["vehicles"].items() if x["named"]}
+    learnt = [[v, x["data_samples"], f"{x['flight_s']:.0f}", x["identify"]["samples"],
+               ", ".join(f"{k} {100 * e:.2g} %" for k, e in x["identify"]["ratio_error"].items()),
+               x["residual"]["samples"], f"{x['residual']['base_accel_mae_norm']:.3g} -> {x['residual']['accel_mae_norm']:.3g}"]
+              for v, x in named.items()]
+    logs = [[v, f"{x['logs']} x {x['log_s']:g} s", x["samples"]] for v, x in d["logs"].items()]
+    rows = [[r["vehicle"], r["plant"], r["controller"], fmt(r["m5"]) + (" (diverged)" if r["m5_diverged"] else ""),
+             fmt(r["envelope_median"]), r2(r["vs_smc"]), r2(r["vs_oracle"]), f"{r['diverged']} of {r['n']}"]
+            for r in d["rows"] if r["vehicle"] in named]
+    targets = [[t["vehicle"], t["plant"], t["best"], r2(t["vs_smc"]), r2(t["vs_oracle"]),
+                f"<= {1 - t['target_below']:.2f}x SMC, <= {ORACLE_WITHIN}x oracle", "yes" if t["reached"] else "no",
+                f"{r2(t['oracle_vs_smc'])}" + ("" if t["oracle_reaches"] else " (misses it too)")] for t in d["targets"]]
+    pooled = [[p["plant"], p["controller"], fmt(p["median_tt_mae"]), r2(p["vs_smc"]), r2(p["vs_oracle"]),
+               f"{p['diverged']} of {p['flights']}", p["diverged_where_smc_flew"]] for p in d["pooled"]]
+    curve = [[v, p["flights"], f"{p['flight_s'] / 60:.2g}", p["samples"], r2(p.get("vs_smc")), p.get("diverged", 0)]
+             for v, pts in d["curves"].items() for p in pts]
+    missed = [t for t in d["targets"] if not t["reached"]]
+    also = sum(not t["oracle_reaches"] for t in missed)
+    fam, first = d["family"], next(iter(named.values()))
+    body = ("Each vehicle is flown by the nominal-model SMC on random envelope trajectories without challenges "
+            "(actuation errors would bias the applied commands against the logged ones): its data "
+            "(`tiltctl collect --vehicle V --challenged-every 0`). Learnt from them: **identified**, the model's "
+            "parameters fitted to the measured accelerations (`tiltctl identify`), flown as the exact SMC told them; "
+            "**residual**, the residual PDP (`tiltctl train pdp --targets residual`, the default on a vehicle's "
+            "data): small nets that learn what the nominal model gets wrong, on top of it, exported to C beside the "
+            "nominal model. On the two named vehicles also **residual-logs**: the residual PDP trained from "
+            "attitude-only log flights (`tiltctl log-flights`, .tlog). The **oracle** is the SMC told the true "
+            "parameters. Evaluation: the test maneuver and "
+            f"{d['rows'][0]['n'] - 1} envelope trajectories (seed 0), "
+            f"{first['duration_s']:g} s each on the named vehicles, without and with the other challenges (motor "
+            "lag, servo slew, actuation errors, wind); ratios are medians over the flights of each flight's "
+            "TT-MAE over the nominal SMC's (or the oracle's) on the same flight.\n\n"
+            + table(["vehicle", "data samples", "flight s", "identified from", "error of the ratios that act",
+                     "residual trained on", "acceleration error, nominal model -> residual (test, normalised)"],
+                    learnt)
+            + ("\n\nLog flights: " + "; ".join(f"{v}: {n} ({s} samples trained on)" for v, n, s in logs) if logs else "")
+            + "\n\n" + table(["vehicle", "plant", "controller", "test maneuver", "envelope median", "/ nominal SMC",
+                               "/ oracle", "diverged"], rows)
+            + "\n\n**Issue 25's targets** (the best learned model per vehicle and plant, median over its flights):\n\n"
+            + table(["vehicle", "plant", "best learned", "/ nominal SMC", "/ oracle", "target", "reached",
+                     "the oracle / nominal SMC"], targets)
+            + f"\n\nThe target is missed in {len(missed)} of {len(d['targets'])} rows; in {also} of them the oracle, "
+              "told the true parameters, does not get that far below the nominal SMC either, so no model of the "
+              "vehicle reaches it under this law. (A study of issue 25 found why on the envelope: on its large yaw "
+              "sweeps the right model asks for tilt rates past the slew-aware allocation's 150 deg/s, and the clamp "
+              "costs yaw; the slew law is issue 26.)"
+            + f"\n\n**{fam['n']} random vehicles** (`tiltctl vehicle --family {fam['n']} --spread {fam['spread_pct']:g} "
+              f"--seed {fam['seed']}`: every parameter within +-{fam['spread_pct']:g} % of nominal and a CG offset), "
+              "each learnt from its own flights as above, flights of "
+              f"{next((x['duration_s'] for x in d['vehicles'].values() if not x['named']), 0):g} s, pooled over "
+              "vehicles and flights:\n\n"
+            + table(["plant", "controller", "median TT-MAE", "/ nominal SMC", "/ oracle", "diverged",
+                     "diverged where the SMC flew"], pooled)
+            + "\n\n**How much flying it needs**: the residual PDP trained on the first k training flights "
+              f"({d.get('curve_flight_s', 20):g} s each; the same validation flights), flights without challenges:\n\n"
+            + table(["vehicle", "training flights", "minutes", "samples trained on", "/ nominal SMC", "diverged"], curve)
+            + f"\n\n![learning curve]({d['figure']})\n")
     return "Learning the vehicle", body
 
 
