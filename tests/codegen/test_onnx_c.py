@@ -5,6 +5,7 @@ import doctest
 import re
 import shutil
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import onnx
@@ -256,9 +257,27 @@ def test_measure_helper_agrees(built_g, tmp_path):
     assert m["max_abs_err_c_vs_ort"] == err
 
 
-def _build_selftest(built, out, extra=()):
-    return toolchain.compile_host_exe([built.dir / f"{built.ident}_selftest.c",
-                                       built.dir / f"tilt_nn_{built.ident}.c",
+def _host_objects(built) -> list:
+    """The net's C and tilt_math.c compiled once per net (compile_host_exe's flags) for the
+    self-tests built without extra flags: the passing one and the one with a wrong golden value."""
+    if not hasattr(built, "objects"):
+        built.objects = []
+        for src in (built.dir / f"tilt_nn_{built.ident}.c", toolchain.FIRMWARE / "tilt_math.c"):
+            obj = built.dir / "obj" / f"{src.stem}.o"
+            obj.parent.mkdir(exist_ok=True)
+            toolchain.run_compiler([toolchain.HOST_CC, "-O2", *toolchain.STRICT_WARNINGS, *toolchain.DETERMINISM,
+                                    f"-I{built.dir}", f"-I{toolchain.FIRMWARE}", "-c", str(src), "-o", str(obj)])
+            built.objects.append(obj)
+    return built.objects
+
+
+def _build_selftest(built, out, extra=(), selftest=None):
+    """The self-test executable; without ``extra`` flags it links the net's shared objects."""
+    main = selftest or built.dir / f"{built.ident}_selftest.c"
+    if not extra:
+        return toolchain.compile_host_exe([main, *_host_objects(built)], out,
+                                          include_dirs=[Path(main).parent, toolchain.FIRMWARE])
+    return toolchain.compile_host_exe([main, built.dir / f"tilt_nn_{built.ident}.c",
                                        toolchain.FIRMWARE / "tilt_math.c"], out,
                                       include_dirs=[built.dir, toolchain.FIRMWARE], extra_flags=extra)
 
@@ -285,9 +304,7 @@ def test_selftest_fails_on_a_wrong_golden_value(built_g, tmp_path):
     bad = text[:m.start()] + repr(float(m.group(1)) + 1.0) + "f" + text[m.end():]
     d = tmp_path / "bad"
     onnx_measure.write_files({**built.files, f"{built.ident}_selftest.c": bad}, d)
-    exe = toolchain.compile_host_exe([d / f"{built.ident}_selftest.c", d / f"tilt_nn_{built.ident}.c",
-                                      toolchain.FIRMWARE / "tilt_math.c"], d / "st",
-                                     include_dirs=[d, toolchain.FIRMWARE])
+    exe = _build_selftest(built, d / "st", selftest=d / f"{built.ident}_selftest.c")
     assert subprocess.run([str(exe)]).returncode == 1      # vector 0 fails
 
 
