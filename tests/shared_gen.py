@@ -1,8 +1,9 @@
 """Exported controllers shared by the test files of a run, keyed by their content.
 
 Each call exports afresh (so every run tests the current generator), then keeps the export in
-``build/gen/tests/<name>-<hash>``: the hash of every file it wrote (the manifest without the two
-folder names it records, ``out_dir`` and ``model_dir``). Test files that export the same controller
+``build/gen/tests/<name>-<hash>``: the hash of every file it wrote (the manifest without what
+names the export's provenance only: the folders ``out_dir`` and ``model_dir`` and the model's
+``created_utc``). Test files that export the same controller
 then fly one and the same folder, and what hil/build.py and hil/sil.py build from a folder (keyed by
 its path, rebuilt by make when a file changes) is built once per run instead of once per file; a
 folder of the same content from an earlier run is reused as it is (its builds are then up to date).
@@ -32,6 +33,7 @@ def content_key(gen: Path) -> str:
             man = json.loads(data)
             man.pop("out_dir", None)
             man.pop("model_dir", None)
+            (man.get("model_meta") or {}).pop("created_utc", None)
             data = json.dumps(man, sort_keys=True).encode()
         h.update(str(p.relative_to(gen)).encode() + b"\0" + data + b"\0")
     return h.hexdigest()[:16]
