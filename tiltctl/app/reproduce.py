@@ -65,7 +65,7 @@ def part_data(ctx: Context) -> dict:
     """The paper's data set: maneuvers 1-5 flown by the exact-model SMC, logged at 10 Hz."""
     from tiltctl.learning import dataset
     dur = 20.0 if ctx.quick else 200.0
-    ds = dataset.collect(SMC(), duration=dur, progress=False)
+    ds = dataset.collect(SMC(slew_dps=dataset.PAPER_DESIGN_SLEW), duration=dur, progress=False)   # the paper's law
     dataset.save(ds, ctx.out / "data")
     data = {k: v for k, v in ds.meta.items() if k != "fields"}
     data["duration_s"] = dur

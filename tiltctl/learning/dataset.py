@@ -51,6 +51,12 @@ FIELDS = {   # name: (shape per sample, unit/meaning)
     "G": ((6, 8), "exact G(x) of the nominal model"),
 }
 SPLITS = ("train", "validation", "test")
+# The paper design flies the paper's experiment: the paper's law, no slew plan in the allocation
+# (tiltctl.control.smc). Under the slew-aware law the same maneuvers fly other rates, and the MLP
+# a-net trained on them missed the paper's test MAE (issue 25 part 6: the reproduce data stage's
+# 200 s maneuvers, default training, a-net test MAE 0.0297 under the slew-aware law and 0.0121 under
+# this one, against the paper's 0.0155).
+PAPER_DESIGN_SLEW = 0.0
 
 
 class DatasetError(ValueError):
@@ -120,7 +126,8 @@ def collect(controller, duration: float = 200.0, log_dt: float = 0.1, challenges
         "format_version": FORMAT_VERSION, "tiltctl_version": __version__,
         "fields": {k: {"shape": list(s), "unit": u} for k, (s, u) in FIELDS.items()},
         "params": NOMINAL.to_dict(), "vehicle": vehicle_record(challenges.vehicle),
-        "controller": controller_name, "challenges": challenges.names,
+        "controller": controller_name, "slew_dps": getattr(controller, "slew_dps", None),
+        "challenges": challenges.names,
         "seed": seed, "duration_s": duration, "log_dt_s": log_dt, "control_dt_s": dt,
         "usage": {str(m): trajectory.MANEUVER_USAGE[m] for m in mans},
         "samples_per_maneuver": counts,
@@ -228,6 +235,7 @@ def collect_envelope(controller, design: EnvelopeDesign = EnvelopeDesign(), enve
         "format_version": FORMAT_VERSION, "tiltctl_version": __version__,
         "fields": {k: {"shape": list(s), "unit": u} for k, (s, u) in FIELDS.items()},
         "params": NOMINAL.to_dict(), "vehicle": vehicle_record(vehicle), "controller": controller_name,
+        "slew_dps": getattr(controller, "slew_dps", None),   # the collecting SMC's allocation (0: the paper's law)
         "design": {**dataclasses.asdict(design), "kind": "envelope"}, "envelope": envelope.to_dict(),
         "challenges": Challenges.parse(None, all_on=True).names,
         "challenged_flights": [i + 1 for i, c in enumerate(challenged) if c],

@@ -46,6 +46,16 @@ def positive_arg(text: str) -> float:
     return val
 
 
+def nonnegative_arg(text: str) -> float:
+    try:
+        val = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, found {text!r}") from None
+    if not (val >= 0 and val < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, found {text!r}")
+    return val
+
+
 def maneuver_arg(text: str) -> int:
     if text not in {"1", "2", "3", "4", "5"}:
         raise argparse.ArgumentTypeError(f"expected one of the paper's maneuvers 1..5, found {text!r}")

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from tiltctl.app.cli.common import (CliError, add_command, add_flight_args, add_vehicle_arg, flight_setup,
-                                    positive_arg, seed_arg, vehicle_setup)
+                                    nonnegative_arg, positive_arg, seed_arg, vehicle_setup)
 from tiltctl.common.paths import build_path
 
 
@@ -89,7 +89,8 @@ def cmd_collect(args) -> dict:
         if args.flights is not None or args.envelope or args.corners is not None or args.challenged_every is not None:
             raise CliError("--flights, --corners, --challenged-every and --envelope apply to --design envelope, not paper")
         ch = Challenges.parse(args.challenge, args.challenged, vehicle=vehicle)
-        ds = dataset.collect(SMC(), duration=args.duration or 200.0, log_dt=args.log_dt, challenges=ch,
+        ds = dataset.collect(SMC(slew_dps=dataset.PAPER_DESIGN_SLEW if args.slew is None else args.slew),
+                             duration=args.duration or 200.0, log_dt=args.log_dt, challenges=ch,
                              seed=1 if args.seed is None else args.seed, progress=not args.no_progress,
                              controller_name=args.controller)
     else:
@@ -108,7 +109,8 @@ def cmd_collect(args) -> dict:
                            f"{design.flights}, found {args.corners}")
         if args.corners is not None:
             design = dataclasses.replace(design, corners=args.corners)
-        ds = dataset.collect_envelope(SMC(), design, env, progress=not args.no_progress,
+        ds = dataset.collect_envelope(SMC() if args.slew is None else SMC(slew_dps=args.slew), design, env,
+                                      progress=not args.no_progress,
                                       controller_name=args.controller, vehicle=vehicle)
     out = dataset.save(ds, args.out)
     if not args.json:
@@ -323,6 +325,10 @@ def register(sub) -> None:
     p.add_argument("--duration", type=positive_arg, default=None, metavar="S",
                    help="seconds per flight (default 20 envelope, 200 paper)")
     p.add_argument("--log-dt", type=positive_arg, default=0.1, metavar="S", help="log interval (default 0.1 s)")
+    p.add_argument("--slew", type=nonnegative_arg, default=None, metavar="DEG_S",
+                   help="the collecting SMC's allocation: its servo slew limit in deg/s, 0 the paper's law "
+                        "(default: 0 with --design paper, the paper's experiment; the slew-aware 150 with the "
+                        "envelope design; README, 'Data, models and generated code')")
     p.add_argument("--challenged", action="store_true", help="paper design: fly the challenged plant")
     p.add_argument("--challenge", metavar="LIST", help="paper design: a comma-separated subset of the challenges")
     p.add_argument("--seed", type=seed_arg, default=None,
