@@ -103,16 +103,25 @@ def test_soak_blocks_growth_seen_past_a_full_collection(exact, monkeypatch):
 @pytest.mark.parametrize("seed", [2, 7])
 def test_folded_counts_equal_the_unfolded(exact, monkeypatch, seed):
     """The injector folds its per-step records into counters every FOLD_EVERY steps; folding every 7
-    steps gives the same counts as never folding, on the same faulty flight (200 steps: 28 folds)."""
+    steps gives the same counts as never folding, on the same faulty flight (200 steps: 28 folds).
+    A spurious timeout (a reply later than the step timeout: the machine's load, not the injector)
+    adds a resend, whose frame takes the injector's next draw, so the two flights' faults differ from
+    there on: the counts are compared on the first of up to three pairs with none (each flight's
+    accounting must hold on every pair)."""
     from hil.targets import run_target
     traj = maneuver(1)
-    counts = []
-    for every in (10 ** 9, 7):
-        monkeypatch.setattr(faults, "FOLD_EVERY", every)
-        out = run_target("host", exact, traj_dict(traj), 1e-3, 200, lambda: PlantLink(traj, Challenges(), 1),
-                         np.zeros(6), np.zeros(6), fault_rate=0.1, fault_seed=seed)
-        assert out["bit_exact"] and out["faults_match"]
-        counts.append(out["faults_injected"])
+    for _ in range(3):
+        counts = []
+        for every in (10 ** 9, 7):
+            monkeypatch.setattr(faults, "FOLD_EVERY", every)
+            out = run_target("host", exact, traj_dict(traj), 1e-3, 200, lambda: PlantLink(traj, Challenges(), 1),
+                             np.zeros(6), np.zeros(6), fault_rate=0.1, fault_seed=seed)
+            assert out["bit_exact"] and out["faults_match"]
+            counts.append(out["faults_injected"])
+        if counts[0]["spurious"] == counts[1]["spurious"] == 0:
+            break
+    else:
+        pytest.fail(f"every pair of flights had a spurious timeout: {counts}")
     assert counts[0] == counts[1] and counts[0]["resends_seen"] > 0
 
 
