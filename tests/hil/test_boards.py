@@ -219,7 +219,7 @@ def test_f405_budget_checks_ccm_and_sram_apart(exact_gen, tmp_path):
 def hil_cli(argv, capsys, monkeypatch, firmware_gen=None):
     if firmware_gen is not None:
         monkeypatch.setenv(cli.TEST_FIRMWARE_GEN_ENV, str(firmware_gen))
-    code = cli.main(["hil", "--maneuver", "1", "--duration", "0.2", "--json", "--no-progress", *argv])
+    code = cli.main(["hil", "--maneuver", "1", "--duration", "0.1", "--json", "--no-progress", *argv])
     out, err = capsys.readouterr()
     lines = out.strip().splitlines()
     return code, (json.loads(lines[-1]) if code in (0, 1) and lines else None), err
