@@ -62,7 +62,8 @@ def test_a_learned_divergence_where_the_smc_flew_fails(tmp_path, parts):
     ctx = Context(tmp_path, quick=False, progress=False)
     bad = copy.deepcopy(parts)
     bad["learn-family0-0"]["flights"]["challenged"]["residual"]["div"][2] = 1
-    assert _failed(ctx, bad) == [rv.merge_vehicle(ctx, parts)["checks"][2]["name"]]
+    assert _failed(ctx, bad) == ["no learned model diverges on a flight the nominal SMC flies (every vehicle, plant "
+                                 "and flight)"]
     both = copy.deepcopy(bad)       # the SMC diverged on that flight too: not the learned model's failure
     both["learn-family0-0"]["flights"]["challenged"]["smc"]["div"][2] = 1
     assert _failed(ctx, both) == []
@@ -83,3 +84,9 @@ def test_an_identified_model_off_the_truth_fails(tmp_path, parts):
     ctx = Context(tmp_path, quick=False, progress=False)
     parts["learn-paper-x2"]["identify"]["ratio_error"]["kf/m"] = 0.02
     assert _failed(ctx, parts) == ["paper-x2: the identified parameters' ratios within 1 % of the truth"]
+
+
+def test_an_identified_model_far_from_the_oracle_on_the_test_maneuver_fails(tmp_path, parts):
+    ctx = Context(tmp_path, quick=False, progress=False)
+    parts["learn-paper"]["flights"]["challenged"]["identified"]["tt"][0] *= 2.6     # 1.3x the oracle (0.5)
+    assert _failed(ctx, parts) == ["paper: identified within 1.25x of the oracle on the test maneuver"]

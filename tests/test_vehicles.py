@@ -211,31 +211,6 @@ def test_evaluate_flies_identified_parameters_beside_the_oracle(tmp_path, run):
     assert run("evaluate", "--model-params", "oracle=paper", "--n", "1", "--duration", "1").returncode == 2
 
 
-def _vehicle_parts(ratio_error=0.0, ide_diverged=0, ide=0.01):
-    c = {"smc": {"median_tt_mae": 0.02, "diverged": 0, "n": 2}, "identified": {"median_tt_mae": ide, "diverged": ide_diverged, "n": 2},
-         "oracle": {"median_tt_mae": 0.01, "diverged": 0, "n": 2}}
-    parts = {}
-    for v in ("paper", "paper-x2"):
-        parts[f"identify-{v}"] = {"ratio_error": {"kf/m": ratio_error}, "samples": 100, "flight_s": 10.0}
-        parts[f"eval-{v}"] = {"m5": {"nominal": c}, "envelope": {"nominal": c}, "m5_duration_s": 3.0,
-                              "envelope_n": 2, "envelope_duration_s": 2.0}
-    return parts
-
-
-@pytest.mark.parametrize("kw,failing", [({}, None), ({"ratio_error": 0.02}, "ratios within 1 %"),
-                                        ({"ide_diverged": 1}, "diverges nowhere"), ({"ide": 0.013}, "1.25x of the oracle")])
-def test_reproduce_s_vehicle_checks_fail_when_they_should(kw, failing):
-    """reproduce's stage 'vehicle': the identified ratios off by 2 %, a divergence of the identified model
-    where the nominal SMC flew, or the identified model 1.3x the oracle each fail a check (and only then)."""
-    from tiltctl.app import report
-    from tiltctl.app.reproduce_vehicle import merge_vehicle
-    d = merge_vehicle(None, _vehicle_parts(**kw))
-    bad = [c["name"] for c in d["checks"] if not c["ok"]]
-    assert (not bad) if failing is None else (bad and all(failing in b for b in bad)), bad
-    title, body = report.render_vehicle(d)
-    assert title == "Learning the vehicle" and "| paper-x2 | envelope | nominal |" in body
-
-
 def test_collect_challenged_every_0_flies_no_challenged_flight(tmp_path, run):
     """--challenged-every 0: every flight on the vehicle without challenges (what identify learns
     from); negative or with --design paper: exit 2."""

@@ -205,6 +205,9 @@ def merge_vehicle(ctx: Context, parts: dict) -> dict:
         worst = max(learn[v]["identify"]["ratio_error"].values())
         checks.append(check(f"{v}: the identified parameters' ratios within 1 % of the truth",
                             worst < 0.01, f"worst {100 * worst:.3g} %"))
+        m5 = [(plant, by[(v, plant, "identified")]["m5"] / by[(v, plant, "oracle")]["m5"]) for plant in PLANTS]
+        checks.append(check(f"{v}: identified within {ORACLE_WITHIN}x of the oracle on the test maneuver",
+                            all(r <= ORACLE_WITHIN for _, r in m5), ", ".join(f"{p} {r:.3g}x" for p, r in m5)))
         for plant in PLANTS:
             cands = [by[(v, plant, c)] for c in LEARNED if (v, plant, c) in by and by[(v, plant, c)]["vs_smc"]]
             best = min(cands, key=lambda r: r["vs_smc"])
