@@ -90,3 +90,47 @@ def test_an_identified_model_far_from_the_oracle_on_the_test_maneuver_fails(tmp_
     ctx = Context(tmp_path, quick=False, progress=False)
     parts["learn-paper"]["flights"]["challenged"]["identified"]["tt"][0] *= 2.6     # 1.3x the oracle (0.5)
     assert _failed(ctx, parts) == ["paper: identified within 1.25x of the oracle on the test maneuver"]
+
+
+def test_ratios_leave_out_the_flights_either_side_diverged_on():
+    assert rv._ratios([1.0, 2.0, 3.0, 4.0, 5.0], [2.0, 2.0, 2.0, 2.0, 0.0], [0, 1, 0, 0, 0], [0, 0, 1, 0, 0]) == [0.5, 2.0]
+
+
+def test_rows_take_the_test_maneuver_first_and_the_envelope_after(tmp_path, parts):
+    f = _flights(SCALE, {("nominal", "residual"): [1, 0, 0]})
+    f["nominal"]["residual"]["tt"] = [0.5, 0.1, 0.3, 0.2][:N]
+    rows = {(r["plant"], r["controller"]): r for r in rv._rows("v", f)}
+    r = rows[("nominal", "residual")]
+    assert (r["m5"], r["m5_diverged"], r["envelope_median"], r["n"], r["diverged"]) == (0.5, 1, 0.2, 3, 1)
+    assert r["diverged_where_smc_flew"] == 1 and r["ratios_smc"] == [0.1 / 0.02, 0.3 / 0.03]
+
+
+@pytest.mark.parametrize("error, holds", [(0.0099, True), (0.01, False)])
+def test_the_identified_ratios_must_be_strictly_within_1_percent(tmp_path, parts, error, holds):
+    ctx = Context(tmp_path, quick=False, progress=False)
+    parts["learn-paper"]["identify"]["ratio_error"]["kf/m"] = error
+    c = next(c for c in rv.merge_vehicle(ctx, parts)["checks"] if c["name"].startswith("paper: the identified"))
+    assert c["ok"] is holds and c["detail"] == f"worst {100 * error:.3g} %"
+
+
+def test_identified_at_exactly_1_25x_the_oracle_holds(tmp_path, parts):
+    ctx = Context(tmp_path, quick=False, progress=False)
+    parts["learn-paper"]["flights"]["nominal"]["identified"]["tt"][0] = 1.25 * 0.005
+    c = next(c for c in rv.merge_vehicle(ctx, parts)["checks"] if c["name"].startswith("paper: identified within"))
+    assert c["ok"] and c["detail"] == "nominal 1.25x, challenged 1x"
+
+
+def test_the_divergence_check_counts_the_flights_it_judged(tmp_path, parts):
+    ctx = Context(tmp_path, quick=False, progress=False)
+    c = next(c for c in rv.merge_vehicle(ctx, parts)["checks"] if c["name"].startswith("no learned model"))
+    assert c["ok"] and c["detail"] == f"{3 * len(rv.PLANTS) * N} flights per controller"
+    parts["learn-paper"]["flights"]["nominal"]["residual"]["div"][1] = 1
+    c = next(c for c in rv.merge_vehicle(ctx, parts)["checks"] if c["name"].startswith("no learned model"))
+    assert not c["ok"] and c["detail"] == "paper nominal residual (1)"
+
+
+@pytest.mark.parametrize("where", ["paper", "family0-0"])
+def test_a_residual_level_with_the_nominal_smc_fails(tmp_path, parts, where):
+    ctx = Context(tmp_path, quick=False, progress=False)
+    parts[f"learn-{where}"]["flights"] = _flights(dict(SCALE, residual=1.0))
+    assert len(_failed(ctx, parts)) == 1

@@ -148,7 +148,7 @@ def part_vehicle_curve(ctx: Context, vehicle: str) -> dict:
     train = sorted(int(m) for m, s in ds.meta["usage"].items() if s == "train")
     trajs, dur = _flights(ctx, vehicle)
     points = []
-    for k in [k for k in CURVE_FLIGHTS if k <= len(train)][:2 if ctx.quick else None]:
+    for k in [k for k in CURVE_FLIGHTS if k <= len(train)][:1 if ctx.quick else None]:
         drop = train[k:]
         keep = ~np.isin(ds.arrays["maneuver"], drop)
         sub = dataset.Dataset({a: arr[keep] for a, arr in ds.arrays.items()},
@@ -265,6 +265,8 @@ def stages(quick: bool) -> list:
     parts = []
     for v in VEHICLES:
         parts.append(Part(f"learn-{v}", part_vehicle_learn, {"vehicle": v}, est=150))
+        if quick and v != VEHICLES[0]:      # --quick: the log route and the curve once (each model compiles)
+            continue
         parts.append(Part(f"logs-{v}", part_vehicle_logs, {"vehicle": v}, est=150))
         parts.append(Part(f"curve-{v}", part_vehicle_curve, {"vehicle": v}, after=(f"vehicle.learn-{v}",), est=120))
     for fv in _family(quick):
