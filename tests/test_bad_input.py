@@ -1,40 +1,23 @@
 """Bad input on the Python side: every command names what is wrong and what to do, exits 2, prints no
 traceback; an interrupted write leaves no corrupt output behind."""
-import contextlib
-import io
 import json
 import os
-import subprocess
 import sys
 
 import numpy as np
 import pytest
+from cli_support import run_in_process, run_process
 
 from tiltctl.learning import dataset
-
-TILTCTL = [sys.executable, "-m", "tiltctl"]
-
-
-class Ran:
-    def __init__(self, returncode: int, stdout: str, stderr: str):
-        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
-
 
 def run(*args, env=None):
     """`tiltctl ARGS`: in this process (the command's own main: its exit status, what it printed; an
     exception it lets through fails the test), or as a process of its own under ``env``."""
     if env is not None:
-        proc = subprocess.run([*TILTCTL, *args], capture_output=True, text=True, env=env)
+        proc = run_process(args, env=env)
         assert "Traceback" not in proc.stderr, proc.stderr
         return proc
-    from tiltctl.app import cli
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            code = cli.main([str(a) for a in args])
-        except SystemExit as exc:          # argparse's usage errors
-            code = exc.code if isinstance(exc.code, int) else 1
-    return Ran(code, out.getvalue(), err.getvalue())
+    return run_in_process(args)
 
 
 @pytest.fixture(scope="module")

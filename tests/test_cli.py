@@ -3,34 +3,14 @@
 `--help` runs `python -m tiltctl` as a process of its own (the entry point); the other commands run
 the CLI's main in this process (its exit status and what it printed; an exception it lets through
 fails the test, as a traceback on a process's stderr did)."""
-import contextlib
-import io
 import json
-import subprocess
-import sys
 
 import pytest
-
-TILTCTL = [sys.executable, "-m", "tiltctl"]
-
-
-class Ran:
-    def __init__(self, returncode: int, stdout: str, stderr: str):
-        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
+from cli_support import run_in_process, run_process
 
 
 def run(*args, check=True, process=False):
-    if process:
-        proc = subprocess.run([*TILTCTL, *args], capture_output=True, text=True)
-    else:
-        from tiltctl.app import cli
-        out, err = io.StringIO(), io.StringIO()
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            try:
-                code = cli.main([str(a) for a in args])
-            except SystemExit as exc:          # argparse's usage errors
-                code = exc.code if isinstance(exc.code, int) else 1
-        proc = Ran(code, out.getvalue(), err.getvalue())
+    proc = run_process(args) if process else run_in_process(args)
     if check:
         assert proc.returncode == 0, proc.stderr
     return proc

@@ -4,17 +4,13 @@ import json
 
 import numpy as np
 import pytest
+from cli_support import Ran
 
 from tiltctl.app import cli
 from tiltctl.learning import dataset
 from tiltctl.vehicle import sim, trajectory, vehicles
 from tiltctl.vehicle.params import NOMINAL, VehicleParams, challenged
 from tiltctl.vehicle.plant import Challenges, Plant
-
-class Ran:
-    def __init__(self, returncode, stdout, stderr):
-        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
-
 
 @pytest.fixture
 def run(capsys):
