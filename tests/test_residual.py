@@ -99,6 +99,12 @@ def test_actuation_error_flights_are_left_out_of_the_residual_targets(paper_data
                                                           challenged_flights=list(range(1, 7))))
     with pytest.raises(ValueError, match="every flight flew with actuation errors"):
         training.train_pdp("mlp", every, targets="residual", progress=False, quick=True)
+    # a paper-design set collected with actuation errors lists no challenged flights: all of them flew so
+    paper = dataset.Dataset(dict(paper_data.arrays), {**{k: v for k, v in paper_data.meta.items()
+                                                          if k != "challenged_flights"},
+                                                       "challenges": ["actuation-error"]})
+    with pytest.raises(ValueError, match="every flight of the data set flew with actuation errors"):
+        training.train_pdp("mlp", paper, targets="residual", progress=False, quick=True)
 
 
 def test_train_defaults_to_the_residual_on_a_vehicle_s_data(paper_data, tmp_path):

@@ -107,6 +107,15 @@ def from_vehicle(meta: dict) -> bool:
     return v is not None and v.get("params") != NOMINAL.to_dict()
 
 
+def actuation_error_flights(meta: dict) -> list[int] | None:
+    """The flights of a data set that flew with actuation errors, whose logged commands (and so v) are
+    not the applied ones: the envelope design's challenged flights; None when every flight did (a
+    paper-design set collected with them); [] for none (or flight logs, which record no challenges)."""
+    if "challenged_flights" in meta:
+        return list(meta["challenged_flights"])
+    return None if "actuation-error" in meta.get("challenges", []) else []
+
+
 def collect(controller, duration: float = 200.0, log_dt: float = 0.1, challenges: Challenges = Challenges(),
             seed: int = 1, dt: float = 1e-3, progress: bool = False, controller_name: str = "smc") -> Dataset:
     """Fly the five maneuvers (one batch) and log every ``log_dt`` seconds (on challenges.vehicle)."""

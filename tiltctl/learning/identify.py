@@ -24,6 +24,7 @@ import functools
 import casadi as ca
 import numpy as np
 
+from tiltctl.learning import dataset
 from tiltctl.vehicle import model
 from tiltctl.vehicle.params import NOMINAL, VehicleParams
 
@@ -57,10 +58,11 @@ def identification_samples(ds) -> dict:
     """The samples of a data set that can identify the vehicle: every flight that flew without
     actuation errors (the envelope design's nominal flights; a paper-design set without challenges)."""
     meta, arrays = ds.meta, ds.arrays
-    if "actuation-error" in meta.get("challenges", []) and "challenged_flights" not in meta:
+    drop = dataset.actuation_error_flights(meta)
+    if drop is None:
         raise IdentifyError("the data set's flights all flew with actuation errors: collect without "
                             "--challenged (or the envelope design, whose nominal flights identify)")
-    keep = ~np.isin(arrays["maneuver"], meta.get("challenged_flights", []))
+    keep = ~np.isin(arrays["maneuver"], drop)
     out = {k: arrays[k][keep] for k in ("x", "v", "xbar_ddot")}
     good = np.isfinite(out["x"]).all(1) & np.isfinite(out["v"]).all(1) & np.isfinite(out["xbar_ddot"]).all(1)
     out = {k: v[good] for k, v in out.items()}

@@ -42,9 +42,11 @@ def base_params(meta: dict) -> VehicleParams | None:
                             f"({', '.join(NOMINAL.to_dict())}), found {rec!r} ({exc})") from None
 
 
-@functools.lru_cache(maxsize=None)
-def _affine(layout: str):
-    return model.functions(layout)["affine"]
+@functools.lru_cache(maxsize=64)
+def _mapped(layout: str, n: int):
+    """The model's affine form mapped over n states (built once per batch size: a control loop asks
+    for the same n every step)."""
+    return model.functions(layout)["affine"].map(n)
 
 
 def base_affine(x: np.ndarray, base: VehicleParams) -> tuple[np.ndarray, np.ndarray]:
@@ -52,14 +54,13 @@ def base_affine(x: np.ndarray, base: VehicleParams) -> tuple[np.ndarray, np.ndar
     check: a residual's data may lie beyond the design envelope)."""
     x = np.asarray(x, dtype=np.float64)
     n = x.shape[0]
-    a, g = _affine(base.layout).map(n)(x.T, base.vector())
+    a, g = _mapped(base.layout, n)(x.T, base.vector())
     return np.asarray(a).T, np.asarray(g).reshape(6, n, 8).transpose(1, 0, 2)
 
 
-def targets(x: np.ndarray, v: np.ndarray, xbar_ddot: np.ndarray, base: VehicleParams) -> np.ndarray:
-    """What the nets must explain: the measured x_bar_ddot minus the base model's a + G v (N, 6)."""
-    a, g = base_affine(x, base)
-    return np.asarray(xbar_ddot) - a - np.einsum("nkj,nj->nk", g, np.asarray(v))
+def accel(a: np.ndarray, g: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """x_bar_ddot = a + G v, row by row (N, 6)."""
+    return np.asarray(a) + np.einsum("nkj,nj->nk", g, np.asarray(v))
 
 
-__all__ = ["ResidualError", "record", "base_params", "base_affine", "targets"]
+__all__ = ["ResidualError", "record", "base_params", "base_affine", "accel"]

@@ -78,6 +78,7 @@ import time
 import numpy as np
 import torch
 
+from tiltctl.learning import dataset as dataset_mod
 from tiltctl.learning import envelope, modeldir, residual
 from tiltctl.vehicle.params import NOMINAL, VehicleParams
 from tiltctl.vehicle.model import STATE_NAMES
@@ -130,12 +131,14 @@ TARGETS = ("labels", "structured", "residual")
 
 
 def _without_actuation_errors(dataset, raw: dict) -> dict:
-    """The splits without the flights that flew with actuation errors (meta["challenged_flights"]):
+    """The splits without the flights that flew with actuation errors (dataset.actuation_error_flights):
     those apply commands biased against the logged ones, while v is computed from the logged ones, so
     their x_bar_ddot is not a + G v of the logged v (the study of issue 25: a residual trained on them
     learns the bias as dynamics)."""
-    meta = getattr(dataset, "meta", {}) or {}
-    drop = meta.get("challenged_flights", []) if "actuation-error" in meta.get("challenges", []) else []
+    drop = dataset_mod.actuation_error_flights(getattr(dataset, "meta", {}) or {})
+    if drop is None:
+        raise ValueError("every flight of the data set flew with actuation errors; the residual targets need "
+                         "flights without them (collect without --challenged)")
     if not drop:
         return raw
     out = {}
@@ -144,8 +147,7 @@ def _without_actuation_errors(dataset, raw: dict) -> dict:
         if not keep.any():
             raise ValueError(f"dataset split {name!r}: every flight flew with actuation errors; the residual "
                              "targets need flights without them (collect with --challenged-every > 1)")
-        out[name] = {k: (v[keep] if isinstance(v, np.ndarray) and v.ndim >= 1 and len(v) == len(sp["x"]) else v)
-                     for k, v in sp.items()}
+        out[name] = _rows(sp, keep)
     return out
 
 
@@ -163,11 +165,14 @@ def _split(dataset, name: str, fields) -> dict:
     return sp
 
 
-def _subsample(sp: dict, half: bool) -> dict:
-    if not half:
-        return sp
-    return {k: (v[::2] if isinstance(v, np.ndarray) and v.ndim >= 1 and len(v) == len(sp["x"]) else v)
+def _rows(sp: dict, index) -> dict:
+    """The split's per-sample arrays at ``index`` (a slice or a mask); other entries as they are."""
+    return {k: (v[index] if isinstance(v, np.ndarray) and v.ndim >= 1 and len(v) == len(sp["x"]) else v)
             for k, v in sp.items()}
+
+
+def _subsample(sp: dict, half: bool) -> dict:
+    return _rows(sp, slice(None, None, 2)) if half else sp
 
 
 def dataset_hash(dataset) -> str:
@@ -365,6 +370,8 @@ def train_pdp(arch: str, dataset, out_dir=None, *, seed: int = 0, targets: str =
     sp = {"train": _subsample(raw["train"], half_data), "validation": raw["validation"], "test": raw["test"]}
     torch.manual_seed(seed)
     res = targets == "residual"
+    # the base model's a, G at every split's states, once (targets and metrics both need them)
+    bases = {s: residual.base_affine(sp[s]["x"], base_model) for s in SPLITS} if res else {}
     nets = {"a": make_pdp(arch, "a", cfg["inputs"], residual=res), "G": make_pdp(arch, "G", cfg["inputs"], residual=res)}
     xin = {w: {s: input_features(w, cfg["inputs"], sp[s]["x"]) for s in SPLITS} for w in nets}
     wall, epochs, fits = {}, {}, {}
@@ -413,7 +420,7 @@ def train_pdp(arch: str, dataset, out_dir=None, *, seed: int = 0, targets: str =
         if res:
             # the nets explain what the base model does not: their outputs start at zero and are
             # scaled to the measured accelerations' spread (the structured scaling without its means)
-            xdd = {s: residual.targets(sp[s]["x"], v[s], xdd[s], base_model) for s in SPLITS}
+            xdd = {s: xdd[s] - residual.accel(*bases[s], v[s]) for s in SPLITS}
             a0, g0 = np.zeros_like(a0), np.zeros_like(g0)
         _set_buffers(nets["a"], xin["a"]["train"], a0, spread)
         _set_buffers(nets["G"], xin["G"]["train"], g0, g_std)
@@ -461,7 +468,7 @@ def train_pdp(arch: str, dataset, out_dir=None, *, seed: int = 0, targets: str =
     preds = {w: {s: _predict(net, xin[w][s], sp[s], stateful, window) for s in SPLITS} for w, net in nets.items()}
     if res:   # the whole a and G: the base model plus the nets' corrections
         for s in SPLITS:
-            a_b, g_b = residual.base_affine(sp[s]["x"], base_model)
+            a_b, g_b = bases[s]
             preds["a"][s] = preds["a"][s] + a_b
             preds["G"][s] = preds["G"][s] + g_b.reshape(len(g_b), -1)
     for w in nets:   # against labels (the nominal model's: the truth only for data flown on the nominal vehicle)
@@ -478,12 +485,9 @@ def train_pdp(arch: str, dataset, out_dir=None, *, seed: int = 0, targets: str =
                 for s in SPLITS if key in sp[s]}
     if res:
         # reference: the base model alone (the nominal SMC's own model), which the nets must improve on
-        mae["base_model"] = {"accel": {}}
-        for s in SPLITS:
-            a_b, g_b = residual.base_affine(sp[s]["x"], base_model)
-            spread_s = sp["train"]["xbar_ddot"].std(0)
-            mae["base_model"]["accel"][s] = _mae_report(a_b + np.einsum("nkj,nj->nk", g_b, sp[s]["v"]),
-                                                        sp[s]["xbar_ddot"], spread_s, spread_s > 0)
+        spread_tr = sp["train"]["xbar_ddot"].std(0)
+        mae["base_model"] = {"accel": {s: _mae_report(residual.accel(*bases[s], sp[s]["v"]), sp[s]["xbar_ddot"],
+                                                      spread_tr, spread_tr > 0) for s in SPLITS}}
     if targets == "structured":
         # reference: the best constant model x_bar_ddot ~ a0 + G0 v (global least squares), which is
         # also what the output scalings start from; the nets should beat it by a wide margin
