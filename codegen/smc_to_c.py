@@ -337,10 +337,26 @@ The sliding-mode control law (tiltctl.smc.law_expr), float32. Gains and w_max ar
   saturated:      1.0f when a raw rotor speed exceeded w_max, else 0.0f
   beta_hat, dt:   the controller's servo-angle estimate (state) and the control period (s)
   beta_next:      beta_hat after this step's command (store it when the command is flown)
-Slew-aware allocation (slew_dps > 0, compiled in): beta within beta_hat +- slew*dt, w^2 the desired
-rotor force along it. No status logic here: the caller checks pivot and finiteness (firmware_c/tilt_ctl.c).
-Cost: straight-line code, no loops, no calls except tilt_math (6 tanh, 4 atan2, 20 sqrt; with the
-slew limit 4 cos more); stack: the kernel's ~100 float locals."""
+{allocation}
+No status logic here: the caller checks pivot and finiteness (firmware_c/tilt_ctl.c).
+Cost: straight-line code, no loops, no calls except tilt_math's ({calls});
+stack: the kernel's float locals."""
+_ALLOCATION_DOC = {
+    None: "The paper's allocation (slew_dps 0): beta and w from the minimum-norm v directly.",
+    "clip": "Slew-aware allocation \"clip\" (slew_dps > 0, compiled in): beta within beta_hat +- slew*dt, w^2\n"
+            "the desired rotor force along it, one rotor at a time.",
+    "ls": "Slew-aware allocation \"ls\" (slew_dps > 0, compiled in): beta within beta_hat +- slew*dt, the four\n"
+          "w^2 fitted together (weighted least squares, one 4x4 Cholesky) to the wrench along those tilts.",
+}
+_LAW_CALLS = (("tanh", "OP_TANH"), ("atan2", "OP_ATAN2"), ("sqrt", "OP_SQRT"), ("sin", "OP_SIN"), ("cos", "OP_COS"))
+
+
+def _law_doc(fn: ca.Function, slew_dps: float, allocation: str) -> str:
+    """The header's doc for this law: its allocation and its tilt_math calls, counted in the CasADi
+    function's own instructions (before the C's sin/cos pairing), not in its text."""
+    ops = [fn.instruction_id(k) for k in range(fn.n_instructions())]
+    calls = ", ".join(f"{n} {name}" for name, op in _LAW_CALLS if (n := ops.count(getattr(ca, op))))
+    return _LAW_DOC.format(allocation=_ALLOCATION_DOC[allocation if slew_dps > 0 else None], calls=calls)
 
 
 def law_spec(gains: smc_mod.Gains, w_max: float, slew_dps: float = smc_mod.SLEW_DPS,
@@ -364,7 +380,7 @@ def generate_law(gains: smc_mod.Gains | None = None, w_max: float | None = None,
     gains = gains or smc_mod.Gains()
     w_max = params.w_max if w_max is None else w_max
     fn = law_function(gains, w_max, slew_dps, allocation=allocation)
-    return generate_function(fn, LAW_NAME, title="SMC law (float32)", doc=_LAW_DOC,
+    return generate_function(fn, LAW_NAME, title="SMC law (float32)", doc=_law_doc(fn, slew_dps, allocation),
                              spec=law_spec(gains, w_max, slew_dps, allocation))
 
 

@@ -90,7 +90,9 @@ class _FaultySource:
 
 
 def test_rejected_and_singular_steps_and_the_way_back_are_the_same_compiled():
-    res = _both(SMC(source=_FaultySource()), 1.5, Challenges.parse("servo-rate"))
+    # "clip": on this flight its path enters both fault regions (the status rules do not depend on the
+    # allocation; under "ls" the flight stays in the rejected region)
+    res = _both(SMC(source=_FaultySource(), allocation="clip"), 1.5, Challenges.parse("servo-rate"))
     counts = [r.status_counts for r in res]
     assert all(c.get("-1", 0) > 0 and c.get("-2", 0) > 0 and c.get("0", 0) + c.get("1", 0) > 0 for c in counts[:2]), counts
 

@@ -129,8 +129,8 @@ def test_the_issue_12_sections_and_the_schedule(quick_run):
     out, _ = quick_run
     results = json.loads((out / "results.json").read_text())
     rob = results["robustness"]["controllers"]
-    from tiltctl.app.reproduce_beyond import ROBUST_CONTROLLERS, ROBUST_LS, ROBUST_PAPER
-    assert set(rob) == {*ROBUST_CONTROLLERS, *ROBUST_LS, *ROBUST_PAPER}      # issue 26: the laws side by side
+    from tiltctl.app.reproduce_beyond import ROBUST_ALT, ROBUST_CONTROLLERS, ROBUST_PAPER
+    assert set(rob) == {*ROBUST_CONTROLLERS, *ROBUST_ALT, *ROBUST_PAPER}      # issue 26: the laws side by side
     for g in (c["grid"] for c in rob.values()):
         assert [c["runs"] for c in g["cells"]] == [1] * 4 and g["paper_cells"] == [0]
     pts = results["samples"]["points"]

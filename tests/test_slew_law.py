@@ -1,9 +1,11 @@
-"""The "ls" slew-aware allocation (issue 26; tiltctl.control.smc.reachable_magnitudes).
+"""The slew-aware allocations: issue 26's "ls" (the default; tiltctl.control.smc.reachable_magnitudes)
+and issue 12's "clip".
 
 * its float32 C (codegen.smc_to_c, the same CasADi expression) against the float64 law on the same
   float32-rounded inputs, with tilts limited on about half of the rotors;
-* the exported controller with the "ls" law (a gains file's "allocation") flies bit for bit alike at
-  every level (SIL, host, m4f, m7, f405), its steps within the M4F budget;
+* the exported controller with the other law, "clip" (a gains file's "allocation"), flies bit for bit
+  alike at every level (SIL, host, m4f, m7, f405), its steps within the M4F budget (the default law's
+  export is flown at every level by tests/hil/test_boards.py);
 * the plan relaxes: after the start from rest, the "ls" law's command is the paper's whenever the
   paper's tilts are within the servo's reach of beta_hat, and it does not sit on the slew limit (the
   flight on which last round's "clip" law stays in a yaw limit cycle of the rate-limited tilts).
@@ -182,22 +184,25 @@ def test_the_clip_law_stays_on_the_limit_on_this_flight():
     assert res.tt_mae_axes[5] > 0.02, res.tt_mae_axes
 
 
-# ---- the exported "ls" controller, every level bit for bit ----------------------------------------
+# ---- the exported controller of the other allocation, every level bit for bit ----------------------
+
+OTHER = next(a for a in smc.ALLOCATIONS if a != smc.ALLOCATION)
+
 
 @pytest.fixture(scope="module")
-def ls_gen(tmp_path_factory):
+def other_gen(tmp_path_factory):
     require_tools()
-    path = tmp_path_factory.mktemp("ls_gains") / "ls.json"
-    path.write_text(gains_file.dumps(smc.Gains(), allocation="ls"))
+    path = tmp_path_factory.mktemp("other_gains") / f"{OTHER}.json"
+    path.write_text(gains_file.dumps(smc.Gains(), allocation=OTHER))
     from shared_gen import exported
-    return exported("exact-ls", None, exact=True, gains_file=gains_file.load(path))
+    return exported(f"exact-{OTHER}", None, exact=True, gains_file=gains_file.load(path))
 
 
-def test_ls_export_every_level_bit_exact(ls_gen):
-    man = json.loads((ls_gen / "manifest.json").read_text())
-    assert man["allocation"] == "ls" and man["slew_dps"] == smc.SLEW_DPS
+def test_other_allocation_export_every_level_bit_exact(other_gen):
+    man = json.loads((other_gen / "manifest.json").read_text())
+    assert man["allocation"] == OTHER and man["slew_dps"] == smc.SLEW_DPS
     n_steps = 300
-    runs = fly_every_level(ls_gen, n_steps)
+    runs = fly_every_level(other_gen, n_steps)
     assert_all_agree(runs, n_steps)
     # the start from rest limits tilts, so the fit was in the flown steps
     beta = runs["sil"]["result"].beta.astype(np.float64)
@@ -205,5 +210,5 @@ def test_ls_export_every_level_bit_exact(ls_gen):
     assert (np.abs(steps - REACH) < 1e-6).any(axis=1).sum() > 20
     budget = json.loads((toolchain.REPO / "hil" / "budgets" / "m4f.json").read_text())
     m4f = runs["m4f"]["step_instructions_max"]
-    print(f"[ls law: M4F instructions per step, max over {n_steps} steps: {m4f}]")
+    print(f"[{OTHER} law: M4F instructions per step, max over {n_steps} steps: {m4f}]")
     assert 0 < m4f <= budget["step_cost_max"]["instructions"], (m4f, budget["step_cost_max"])

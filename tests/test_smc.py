@@ -7,13 +7,19 @@ import pytest
 from tiltctl.vehicle import model, sim, trajectory
 from tiltctl.vehicle.params import NOMINAL
 from tiltctl.vehicle.plant import Challenges
-from tiltctl.control.smc import PACK, SMC, STATUS_OK, STATUS_REJECTED, STATUS_SATURATED, STATUS_SINGULAR, Gains, exact_law_function, packed_law_function
+from tiltctl.control.smc import LS_RHO, PACK, SMC, STATUS_OK, STATUS_REJECTED, STATUS_SATURATED, STATUS_SINGULAR, Gains, exact_law_function, packed_law_function
 
 
-def test_hover_is_a_fixed_point():
-    u, status, s = SMC().command(np.zeros((1, 12)), np.zeros((1, 18)))
+@pytest.mark.parametrize("law", [dict(slew_dps=0.0), dict(allocation="clip"), dict(allocation="ls")],
+                         ids=["paper", "clip", "ls"])
+def test_hover_is_a_fixed_point(law):
+    u, status, s = SMC(**law).command(np.zeros((1, 12)), np.zeros((1, 18)))
     assert status[0] == STATUS_OK
-    np.testing.assert_allclose(u[0, :4], NOMINAL.w_hover, rtol=1e-12)
+    # "ls" fits w^2 with a Tikhonov term of LS_RHO times the trace, which shrinks the exact fit by about
+    # LS_RHO times the trace over the smallest eigenvalue (1.5 LS_RHO at hover): well below float32's
+    # 6e-8, so the C's command is the paper's.
+    rtol = 4 * LS_RHO if law.get("allocation") == "ls" else 1e-12
+    np.testing.assert_allclose(u[0, :4], NOMINAL.w_hover, rtol=rtol)
     np.testing.assert_allclose(u[0, 4:], 0.0, atol=1e-12)
     np.testing.assert_allclose(s, 0.0)
 
@@ -55,23 +61,25 @@ def test_minimum_norm_matches_pseudo_inverse():
         np.testing.assert_allclose(out[PACK["v"]], np.linalg.pinv(g) @ w_des, rtol=1e-9, atol=1e-6)
 
 
-def test_slew_aware_allocation_limits_the_tilt_and_converges_to_the_paper_law():
-    """beta moves at most slew*dt per step from beta_hat; w^2 is the desired rotor force projected on the
-    reachable tilt; once the tilts are reached (constant input, enough steps) the command is the paper's."""
+@pytest.mark.parametrize("allocation", ["clip", "ls"])
+def test_slew_aware_allocation_limits_the_tilt_and_converges_to_the_paper_law(allocation):
+    """beta moves at most slew*dt per step from beta_hat; with "clip" w^2 is the desired rotor force
+    projected on the reachable tilt; once the tilts are reached (constant input, enough steps) the
+    command is the paper's."""
     rng = np.random.default_rng(4)
     x = np.zeros((6, 12))
     x[:, 3:6] = rng.uniform(-0.5, 0.5, (6, 3))
     x[:, 6:] = rng.uniform(-1, 1, (6, 6))
     ref = rng.uniform(-0.5, 0.5, (6, 18))
     paper, _, _ = SMC(slew_dps=0).command(x, ref)
-    ctl = SMC(slew_dps=150.0)
+    ctl = SMC(slew_dps=150.0, allocation=allocation)
     ctl.reset(6)
     reach = math.radians(150.0) * 1e-3
     prev = np.zeros((6, 4))
     for k in range(2000):
         u, status, _ = ctl.command(x, ref)
         assert np.all(np.abs(u[:, 4:] - prev) <= reach * (1 + 1e-12))
-        if k == 0:
+        if k == 0 and allocation == "clip":
             # the first step: w^2 = (v_n, v_{n+4}) . (sin beta, cos beta) with v the paper's min-norm v
             v = np.stack([np.asarray(exact_law_function(NOMINAL)(x[i], ref[i], Gains().vector(), 1e9,
                                                                 np.zeros(4))).ravel()[PACK["v"]] for i in range(6)])
@@ -81,7 +89,11 @@ def test_slew_aware_allocation_limits_the_tilt_and_converges_to_the_paper_law():
         prev = u[:, 4:]
     ok = status == STATUS_OK
     assert ok.any()
-    np.testing.assert_allclose(u[ok], paper[ok], rtol=1e-9, atol=1e-9)
+    # the tilts are the paper's; "ls" fits w^2 with its Tikhonov term (LS_RHO times the trace), a shrink
+    # of LS_RHO times the fit's condition number (1.6e-8 here), below float32's rounding of the C
+    rtol = 1e-7 if allocation == "ls" else 1e-9
+    np.testing.assert_allclose(u[ok, :4], paper[ok, :4], rtol=rtol, atol=1e-9)
+    np.testing.assert_allclose(u[ok, 4:], paper[ok, 4:], rtol=1e-9, atol=1e-9)
 
 
 def test_slew_state_follows_the_safe_output_and_resets():

@@ -188,7 +188,8 @@ def test_identify_learns_the_vehicle_from_its_flights_and_beats_the_nominal_smc(
     assert got.e == pytest.approx(truth.e, abs=1e-4)
     out = {}
     for label, extra in (("nominal", []), ("identified", ["--model-params", fitted])):
-        proc = run("simulate", "--duration", "3", "--vehicle", "paper", *extra, "--json", "--no-progress")
+        # 10 s: the start from rest, law-limited and alike for every model, is 3 s's largest part
+        proc = run("simulate", "--duration", "10", "--vehicle", "paper", *extra, "--json", "--no-progress")
         out[label] = json.loads(proc.stdout.splitlines()[-1])["tt_mae"]
     assert out["identified"] < 0.8 * out["nominal"], out
     assert run("export", "--model", data, "--model-params", fitted).returncode == 2     # --exact only

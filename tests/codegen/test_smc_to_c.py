@@ -61,10 +61,11 @@ def law_lib(law_dir):
     return _law_lib(law_dir)
 
 
-@pytest.fixture(scope="module", params=[smc.SLEW_DPS, 0.0], ids=["slew-aware", "paper"])
+@pytest.fixture(scope="module", params=[smc.SLEW_DPS, 0.0], ids=["clip", "paper"])
 def golden_law(request, tmp_path_factory):
-    """(slew_dps, C library) of the default slew-aware law and of the paper's (slew_dps = 0)."""
-    d = _write(smc_to_c.generate_law(slew_dps=request.param), tmp_path_factory.mktemp("golden"))
+    """(slew_dps, C library) of the "clip" slew-aware law and of the paper's (slew_dps = 0); the "ls"
+    law's fit has its own conditioning and its own comparison (tests/test_slew_law.py)."""
+    d = _write(smc_to_c.generate_law(slew_dps=request.param, allocation="clip"), tmp_path_factory.mktemp("golden"))
     return request.param, _law_lib(d)
 
 
@@ -97,8 +98,10 @@ def test_arm_object_has_no_double_and_no_libm(law_dir, tmp_path):
     assert not [m for m in mnemonics if ".f64" in m], "double-precision instruction in the law"
     nm = subprocess.run(["arm-none-eabi-nm", str(obj)], capture_output=True, text=True, check=True).stdout
     undefined = {ln.split()[-1] for ln in nm.splitlines() if ln.split()[-2:-1] == ["U"]}
-    # cos: slew-aware; tanh: the inline table kernel (its rows, its tilt_tanhf edge path)
-    assert undefined <= {"tilt_sqrtf", "tilt_tanhf", "tilt_tanh_rows_", "tilt_atan2f", "tilt_cosf"}, undefined
+    # cos: slew-aware ("clip"), sincos: the "ls" fit's tilts; tanh: the inline table kernel (its rows,
+    # its tilt_tanhf edge path)
+    assert undefined <= {"tilt_sqrtf", "tilt_tanhf", "tilt_tanh_rows_", "tilt_atan2f", "tilt_cosf",
+                         "tilt_sincosf"}, undefined
     assert not any(s.startswith("__aeabi_d") for s in undefined)
     # no malloc, no recursion: the law is one straight-line kernel plus a wrapper
     assert "malloc" not in nm
@@ -111,9 +114,11 @@ def test_host_object_has_no_libm_symbol(law_dir, tmp_path):
                             "-o", str(obj)])
     nm = subprocess.run(["nm", str(obj)], capture_output=True, text=True, check=True).stdout
     undefined = {ln.split()[-1] for ln in nm.splitlines() if ln.split()[-2:-1] == ["U"]}
-    # cos: slew-aware; tanh: the inline table kernel (its rows, its tilt_tanhf edge path)
-    # fmaf: the table tanh's (exactly rounded, IEEE 754; a libm call without -mfma, the FMA instruction with it)
-    assert undefined <= {"tilt_sqrtf", "tilt_tanhf", "tilt_tanh_rows_", "tilt_atan2f", "tilt_cosf", "fmaf"}, undefined
+    # cos: slew-aware ("clip"), sincos: the "ls" fit's tilts; tanh: the inline table kernel (its rows,
+    # its tilt_tanhf edge path); fmaf: the table tanh's (exactly rounded, IEEE 754; a libm call without
+    # -mfma, the FMA instruction with it)
+    assert undefined <= {"tilt_sqrtf", "tilt_tanhf", "tilt_tanh_rows_", "tilt_atan2f", "tilt_cosf", "tilt_sincosf",
+                         "fmaf"}, undefined
 
 
 def test_text_is_float32_clean_and_checker_catches_regressions():
@@ -165,7 +170,7 @@ def test_golden_vs_float64(golden_law):
     slew, lib = golden_law
     n = 3000
     xs, refs, a, g = random_law_inputs(n)
-    law = smc_to_c.law_function(smc.Gains(), NOMINAL.w_max, slew)
+    law = smc_to_c.law_function(smc.Gains(), NOMINAL.w_max, slew, allocation="clip")
     paper = smc_to_c.law_function(smc.Gains(), NOMINAL.w_max, 0.0)
     reach = np.radians(slew) * 1e-3
     rng = np.random.default_rng(11)
@@ -183,7 +188,7 @@ def test_golden_vs_float64(golden_law):
         for k, oc in zip(got, c_law(lib, x[i, :6], x[i, 6:], r[i], a32[i], g32[i], bh[i], dt)):
             got[k][i] = oc
     limited = int(np.sum(np.abs(want["beta"] - beta_paper) > 1e-12))
-    packed = smc.packed_law_function(None, None if slew == 0 else reach).map(n)
+    packed = smc.packed_law_function(None, None if slew == 0 else reach, allocation="clip").map(n)
     wmax_raw = np.asarray(packed(x.T, r.T, smc.Gains().vector(), 1e9, bh.T, a32.T, g_h)).T[:, smc.PACK["w"]].max(axis=1)
     gs = g32 / np.linalg.norm(g32, axis=2, keepdims=True)
     conds = np.linalg.cond(gs @ gs.transpose(0, 2, 1))
@@ -405,15 +410,22 @@ def _without_cse(monkeypatch, generate, which):
         return generate()
 
 
-def test_cse_keeps_every_bit_of_the_law_and_the_model(monkeypatch, tmp_path):
+@pytest.mark.parametrize("allocation", smc.ALLOCATIONS)
+def test_cse_keeps_every_bit_of_the_law_and_the_model(allocation, monkeypatch, tmp_path):
     """CasADi's cse merges structurally equal nodes only and _pair_sincos uses tilt_sincosf (tilt_sinf's and
     tilt_cosf's bits): the C with them gives bit for bit the outputs of the C without them, on random inputs
-    (valid and wild), with fewer statements and trig calls."""
+    (valid and wild), with fewer statements ("clip": its duplicated nodes) or trig calls ("ls": its tilts'
+    sin and cos paired)."""
     rng = np.random.default_rng(14)
-    law_new = _law_lib(_write(smc_to_c.generate_law(), tmp_path / "law_cse"))
-    old_files = _without_cse(monkeypatch, smc_to_c.generate_law, "law_function")
+    generate = lambda: smc_to_c.generate_law(allocation=allocation)      # noqa: E731
+    new_c = generate()["tilt_smc_law.c"]
+    law_new = _law_lib(_write(generate(), tmp_path / "law_cse"))
+    old_files = _without_cse(monkeypatch, generate, "law_function")
     law_old = _law_lib(_write(old_files, tmp_path / "law_plain"))
-    assert smc_to_c.generate_law()["tilt_smc_law.c"].count(";") < old_files["tilt_smc_law.c"].count(";")
+    old_c = old_files["tilt_smc_law.c"]
+    trig = lambda c: len(re.findall(r"tilt_(sin|cos|sincos)f\(", c))      # noqa: E731
+    assert new_c.count(";") <= old_c.count(";") and trig(new_c) <= trig(old_c)
+    assert new_c.count(";") < old_c.count(";") or trig(new_c) < trig(old_c)
     for k in range(400):
         scale = 1.0 if k % 2 else 30.0
         args = (rng.normal(0, scale, 6), rng.normal(0, scale, 6), rng.normal(0, scale, 18), rng.normal(0, scale, 6),

@@ -89,7 +89,9 @@ def test_the_example_on_the_host_gives_the_sil_commands_bit_for_bit(exported, tm
     assert np.array_equal(rec["status"], res.status.astype(np.int32))
     assert np.array_equal(rec["w"].view(np.uint32), res.w.astype(np.float32).view(np.uint32))
     assert np.array_equal(rec["beta"].view(np.uint32), res.beta.astype(np.float32).view(np.uint32))
-    assert (rec["w"] > 0).all()                        # a real flight: the rotors spin
+    # a real flight: the rotors spin (the "ls" law may stop one for the start's first steps, while
+    # the tilts it needs are out of the servos' reach)
+    assert (rec["w"].max(axis=1) > 0).all() and (rec["w"] > 0).mean() > 0.9
     assert f"{STEPS} steps" in run.stderr.decode()
 
 

@@ -196,11 +196,11 @@ def hil_cli(argv, capsys, monkeypatch, firmware_gen=None):
 def test_board_exit_statuses(exact_gen, target, link, tmp_path, capsys, monkeypatch):
     """On each byte path (the default, semihost, and --link uart): 0 bit-exact, 1 a mismatch, 3 a
     firmware that traps, 2 a bad controller folder."""
-    from test_verdicts import always_saturated, at_call, variant
+    from test_verdicts import at_call, saturated_flipped, variant
     args = ["--target", target, "--gen", str(exact_gen)] + ([] if link == "semihost" else ["--link", link])
     code, r, _ = hil_cli(args, capsys, monkeypatch)
     assert (code, r["bit_exact"], r["target"], r["link"]) == (0, True, target, link)
-    fw = variant(exact_gen, tmp_path / "sat", always_saturated)
+    fw = variant(exact_gen, tmp_path / "sat", saturated_flipped)
     code, r, _ = hil_cli(args, capsys, monkeypatch, firmware_gen=fw)
     assert (code, r["bit_exact"], r["first_mismatch"]["field"]) == (1, False, "status")
     fw = variant(exact_gen, tmp_path / "trap", at_call(30, "__builtin_trap();"))

@@ -150,8 +150,9 @@ def test_sil_fails_when_only_the_design_flags_the_envelope(gens):
     cd = r["command_difference"]
     assert r["outside_envelope_steps"] == 0 and cd["outside_envelope_steps_python"] > 100, cd
     assert cd["envelope_flag_mismatches"] == cd["outside_envelope_steps_python"]
-    # the rates cross a bound on the way out: the first steps past it are within float32 rounding of it
-    assert 100 < cd["envelope_flag_mismatches_off_bound"] < cd["envelope_flag_mismatches"]
+    # the verdict counts the steps away from a bound (the exemption of the steps within float32
+    # rounding of one: tests/hil/test_verdicts.py's command-difference test)
+    assert 100 < cd["envelope_flag_mismatches_off_bound"] <= cd["envelope_flag_mismatches"]
     assert cd["safe_output_mismatches"] == 0 and r["exit_status"] == 1
     assert r["verdict"]["failed"] == [f"{cd['envelope_flag_mismatches_off_bound']} steps where only one of C and Python "
                                       "flagged the state outside the envelope, away from its bounds"]

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from tiltctl.app import export
+from tiltctl.control import smc
 from hil import profile as prof_mod
 from hil.build import build_firmware
 from hil.profile import Block, CycleModel, ProfileError
@@ -81,22 +82,24 @@ def test_parts_add_up_to_the_measured_step(exact_profile):
 def test_call_counts_follow_the_law_and_the_nets(exact_profile, lstm_profile, exact_gen, lstm_gen):
     """The shadow call stack counts every call of the step: 6 sincos (trajectory), 4 atan2 (law; its
     6 tanh are the inline table kernel, which calls tilt_tanhf only for |x| >= 9, never on this
-    flight), 6 + 6 + 4 x 2 square roots (row norms, Cholesky pivots, |v_pair| and w), 4 cos (the
-    slew-aware allocation's projection on the reachable tilt), and the exact model's straight-line
-    CasADi code calls sincos once per call in its source (an angle's sin and cos paired); the LSTM
-    nets (hidden 16 and 64, sequence length 1, the reference kernel) add 2 sigmoids and 2 tanh per
-    hidden unit, and their glue one sincos per angle it feeds as (sin, cos)."""
+    flight), 6 + 6 + 4 + 4 x 2 square roots (row norms, the 6x6 and the "ls" fit's 4x4 Cholesky
+    pivots, |v_pair| and w), 4 sincos (the "ls" allocation's reachable tilts), and the exact model's
+    straight-line CasADi code calls sincos once per call in its source (an angle's sin and cos paired);
+    the LSTM nets (hidden 16 and 64, sequence length 1, the reference kernel) add 2 sigmoids and 2 tanh
+    per hidden unit, and their glue one sincos per angle it feeds as (sin, cos)."""
+    assert smc.ALLOCATION == "ls"          # the counts below are the default law's
     exact, _ = exact_profile
     model_src = (exact_gen / "tilt_model_affine.c").read_text()
-    expected = {"tilt_sincosf": 6 + model_src.count("tilt_sincosf("), "tilt_sinf": None,
-                "tilt_cosf": 4 + model_src.count("tilt_cosf("), "tilt_tanhf": None, "tilt_atan2f": 4, "tilt_sqrtf": 20}
+    expected = {"tilt_sincosf": 6 + 4 + model_src.count("tilt_sincosf("), "tilt_sinf": None,
+                "tilt_cosf": model_src.count("tilt_cosf(") or None, "tilt_tanhf": None, "tilt_atan2f": 4,
+                "tilt_sqrtf": 24}
     assert {k: exact["calls"].get(k) for k in expected} == expected
     lstm, _ = lstm_profile
     assert lstm["calls"]["tilt_sigmoidf"] == 2 * (16 + 64)
     assert lstm["calls"]["tilt_tanhf"] == 2 * (16 + 64)
     glue = (lstm_gen / "tilt_ctl_model.c").read_text()
-    assert lstm["calls"]["tilt_sincosf"] == 6 + glue.count("tilt_sincosf(") and lstm["calls"].get("tilt_sinf") is None
-    assert lstm["calls"]["tilt_cosf"] == 4
+    assert lstm["calls"]["tilt_sincosf"] == 6 + 4 + glue.count("tilt_sincosf(") and lstm["calls"].get("tilt_sinf") is None
+    assert lstm["calls"].get("tilt_cosf") is None
 
 
 def test_net_parts_and_activations_apart(lstm_profile, exact_profile):
@@ -189,8 +192,9 @@ def test_a_twin_with_other_code_is_refused(exact_profile, lstm_profile):
 
 
 def test_law_statements_split_by_data_flow(exact_gen):
-    """The solve holds the 6 pivots' square roots and no atan2 or tanh; the law keeps the 6 row-norm
-    roots, the 8 roots of the 4 fourth roots, the 6 tanh (the inline table kernel) and the 4 atan2."""
+    """The solves hold their pivots' square roots (6 of the 6x6 solve, 4 of the "ls" fit's 4x4) and no
+    atan2 or tanh; the law keeps the 6 row-norm roots, the 4 |v_pair| and 4 w roots, the 6 tanh (the
+    inline table kernel) and the 4 atan2."""
     src = exact_gen / "tilt_smc_law.c"
     parts = prof_mod.law_statement_parts(src)
     lines = src.read_text().splitlines()
@@ -198,7 +202,7 @@ def test_law_statements_split_by_data_flow(exact_gen):
     def count(fn, part):
         return sum(1 for ln, p in parts.items() if p == part and fn + "(" in lines[ln - 1])
 
-    assert count("tilt_sqrtf", "cholesky solve") == 6
+    assert count("tilt_sqrtf", "cholesky solve") == 6 + 4
     assert count("tilt_sqrtf", "smc law") == 6 + 8
     assert count("tilt_atan2f", "smc law") == 4 and count("tilt_tanhf_table_inline", "smc law") == 6
     assert count("tilt_atan2f", "cholesky solve") == 0 and count("tilt_tanhf_table_inline", "cholesky solve") == 0

@@ -148,17 +148,19 @@ def test_streaming_plant_metrics_equal_the_recorded(challenged):
 
 
 def test_soak_status_only_mismatch_exit_1(exact, tmp_path, capsys, monkeypatch):
-    """A firmware whose law reports saturated on every step: w and beta are the same bits, only the
-    status differs, and the soak's step-by-step check fails on it (exit 1)."""
-    from test_verdicts import always_saturated
-    fw = variant(exact, tmp_path / "sat", always_saturated)
+    """A firmware whose law's saturated flag is flipped on every step: w and beta are the same bits,
+    only the status differs, and the soak's step-by-step check fails on it (exit 1)."""
+    from test_verdicts import saturated_flipped
+    fw = variant(exact, tmp_path / "sat", saturated_flipped)
     code, r, _ = run_cli(soak_args(exact) + ["--duration", "0.3"], capsys, monkeypatch, firmware_gen=fw)
     assert code == 1 and r["bit_exact"] is False and r["faults_match"] is True
     assert r["mismatches"] == r["steps"] == 300                 # every step, and only its status
-    assert r["status_counts"] == {"1": 300} and r["step_cost_max"] > 0       # the target's statuses and costs
+    # the target's statuses, the flipped SIL's: ok on the first step (the start saturates), then
+    # saturated; and its costs
+    assert r["status_counts"] == {"0": 1, "1": 299} and r["step_cost_max"] > 0
     assert r["steps_per_s"] == r["steps"] / r["wall_s"]
-    assert r["first_mismatch"] == {"step": 0, "field": "status", "a": 1, "b": 0, "a_hex": "0x00000001",
-                                   "b_hex": "0x00000000"}
+    assert r["first_mismatch"] == {"step": 0, "field": "status", "a": 0, "b": 1, "a_hex": "0x00000000",
+                                   "b_hex": "0x00000001"}
     assert r["verdict"]["failed"] == ["not bit-exact vs SIL: 300 steps differ, first at step 0 (status)"]
 
 

@@ -49,10 +49,11 @@ def one_gain_changed(text: str) -> str:
     return text.replace("=2.20000005f;", "=2.20000029f;", 1)
 
 
-def always_saturated(text: str) -> str:
-    """The law's saturated flag forced on: w and beta unchanged, only the status differs."""
+def saturated_flipped(text: str) -> str:
+    """The law's saturated flag flipped (0 and 1 swapped): w and beta unchanged, only the status
+    differs, on every step (the default law saturates on the start's first step)."""
     i = _output_index(text, "saturated")
-    return re.sub(rf"res\[{i}\]\[0\]=a\d+;", f"res[{i}][0]=1.0f;", text, count=1)
+    return re.sub(rf"res\[{i}\]\[0\]=(a\d+);", rf"res[{i}][0]=(1.0f-\1);", text, count=1)
 
 
 def at_call(n: int, statement: str):
@@ -96,11 +97,12 @@ def test_status_only_mismatch_exit_1(exact, tmp_path, capsys, monkeypatch, targe
     if target == "m4f":
         require_tool("arm-none-eabi-gcc")
         require_tool("qemu-system-arm")
-    fw = variant(exact, tmp_path / "sat", always_saturated)
+    fw = variant(exact, tmp_path / "sat", saturated_flipped)
     code, r, _ = run_cli(hil_args(exact) + ["--target", target], capsys, monkeypatch, firmware_gen=fw)
     assert code == 1 and r["bit_exact"] is False
-    assert r["first_mismatch"]["field"] == "status" and r["first_mismatch"] == {
-        "step": 0, "field": "status", "a": 0, "b": 1, "a_hex": "0x00000000", "b_hex": "0x00000001"}
+    first = r["first_mismatch"]
+    assert first["field"] == "status" and first["step"] == 0 and {first["a"], first["b"]} == {0, 1}
+    assert (first["a_hex"], first["b_hex"]) == tuple(f"0x{v:08x}" for v in (first["a"], first["b"]))
     assert r["mismatches"] == r["steps"]          # every step, and only its status
 
 

@@ -216,8 +216,8 @@ def render_learned_plant(d: dict) -> tuple[str, str]:
     return "The learned model as a simulator", md
 
 
-LS_GROUP = "ls law"      # reproduce_beyond.LS
-_ALLOCATION_NAMES = {"clip": "last round's: each rotor's force clipped to its reachable tilt",
+ALT_GROUP = "clip law"      # reproduce_beyond.ALT
+_ALLOCATION_NAMES = {"clip": "issue 12's: each rotor's force clipped to its reachable tilt",
                      "ls": "issue 26's: the four rotor forces fitted to the wrench along the reachable tilts"}
 
 
@@ -248,9 +248,9 @@ def render_envelope(d: dict) -> tuple[str, str]:
           + "\n\nEvery controller, with each one's ratio to its own group's exact SMC on the same flights and the "
           "steps outside its training envelope (the paper-data PDPs with psi through sin and cos are the ones of "
           "the paper's tables above, flown under the new law):\n\n" + format_table(d["table"])
-          + (f"\n\n**Issue 26's law** (group `{LS_GROUP}`): the exact SMC and the envelope PDPs under the \"ls\" "
-             "allocation, beside the paper's law (the old defaults' exact SMC) and last round's (the new defaults'); "
-             "the side-by-side table's columns." if LS_GROUP in d.get("groups", {}) else "")
+          + (f"\n\n**Last round's law** (group `{ALT_GROUP}`): the exact SMC and the envelope PDPs under issue 12's "
+             "\"clip\" allocation, beside the paper's law (the old defaults' exact SMC) and issue 26's \"ls\" (the new "
+             "defaults'); the side-by-side table's columns." if ALT_GROUP in d.get("groups", {}) else "")
           + "\n\nA learned controller of the new defaults that diverges where the exact SMC flies through: "
           + ("; ".join(d["verdict"]["failed"]) or "none") + ".")
     return "Beyond the paper's trajectories", md

@@ -12,9 +12,11 @@ from tiltctl.control.smc import SMC
 # ones (the paper's data set, the state as the nets' input, the paper's allocation) as issue 12 found
 # them. The paper-data PDPs of the paper's tables (new input mode) fly under the new law.
 NEW, OLD = "new defaults", "old defaults"
-# Issue 26's allocation beside them: the envelope PDPs and the exact SMC under the "ls" slew-aware law
-# (tiltctl.control.smc); the old defaults' exact SMC is the paper's law, the new defaults' last round's.
-LS = "ls law"
+# The other slew-aware allocation beside them: the envelope PDPs and the exact SMC under last round's
+# "clip" law (tiltctl.control.smc; the default is issue 26's "ls"); the old defaults' exact SMC is the
+# paper's law.
+ALT_ALLOCATION = "clip"
+ALT = f"{ALT_ALLOCATION} law"
 ENV_MODELS = {"MLP PDP, envelope data": "pdp-mlp-envelope", "LSTM PDP, envelope data": "pdp-lstm-envelope"}
 OTHER_MODELS = {"MLP PDP, paper data": "pdp-mlp", "LSTM PDP, paper data": "pdp-lstm",
                 "LSTM PDP, flight logs": "pdp-lstm-logs"}
@@ -54,7 +56,7 @@ def _eval_config(ctx: Context, models: dict, n: int | None = None, duration: flo
     dirs = tuple((name, ctx.out / "models" / d) for name, d in models.items())
     groups = (() if group is None else
               (evaluate.Group(group, dirs, slew_dps=0.0, judged=False) if group == OLD else
-               evaluate.Group(group, dirs, allocation="ls") if group == LS else evaluate.Group(group, dirs),))
+               evaluate.Group(group, dirs, allocation=ALT_ALLOCATION) if group == ALT else evaluate.Group(group, dirs),))
     return evaluate.Config(models=() if groups else dirs, groups=groups,
                            n=n or (4 if ctx.quick else 12), duration=duration or (2.0 if ctx.quick else 20.0))
 
@@ -62,11 +64,11 @@ def _eval_config(ctx: Context, models: dict, n: int | None = None, duration: flo
 def part_envelope_eval(ctx: Context, which: str) -> dict:
     """Some models (and the exact SMC) of one group on the random envelope trajectories (tiltctl
     evaluate): the envelope PDPs, the others of this run (new defaults), the old defaults, or the
-    envelope PDPs under issue 26's "ls" allocation."""
+    envelope PDPs under the other slew-aware allocation (ALT_ALLOCATION)."""
     from tiltctl.app import evaluate
-    models = {"envelope": ENV_MODELS, "others": OTHER_MODELS, "old": OLD_MODELS, "ls": ENV_MODELS}[which]
-    models = {k: v for k, v in models.items() if which in ("envelope", "ls") or (ctx.out / "models" / v).is_dir()}
-    group = {"old": OLD, "ls": LS}.get(which, NEW)
+    models = {"envelope": ENV_MODELS, "others": OTHER_MODELS, "old": OLD_MODELS, "alt": ENV_MODELS}[which]
+    models = {k: v for k, v in models.items() if which in ("envelope", "alt") or (ctx.out / "models" / v).is_dir()}
+    group = {"old": OLD, "alt": ALT}.get(which, NEW)
     ev = evaluate.evaluate(_eval_config(ctx, models, group=group), progress=False)
     return {k: ev[k] for k in ("n", "duration_s", "results", "verdict", "groups")}
 
@@ -80,8 +82,8 @@ def merge_envelope(ctx: Context, parts: dict) -> dict:
             "train": {a: parts[f"train-{a}"] for a in ("mlp", "lstm")},
             "train_old": {a: parts[f"train-{a}-old"] for a in ("mlp", "lstm")}}
     evs = [parts["eval-old"], parts["eval-envelope"], parts["eval-others"]]     # the old defaults first (left)
-    if "eval-ls" in parts:                                                       # issue 26's law (right)
-        evs.append(parts["eval-ls"])
+    if "eval-alt" in parts:                                                      # the other law (right)
+        evs.append(parts["eval-alt"])
     data["groups"] = {name: g for ev in evs for name, g in ev["groups"].items()}
     results = {plant: {} for plant in evs[0]["results"]}
     for ev in evs:
@@ -95,7 +97,7 @@ def merge_envelope(ctx: Context, parts: dict) -> dict:
                  "verdict": {"holds": not failed, "failed": failed}})
     env = list(ENV_MODELS)
     bad = [f"{r['group']}: {r['controller']} ({r['plant']}): {r['diverged']}" for r in data["table"]
-           if r["group"] in (NEW, LS) and r["controller"] in env + [evaluate.EXACT] and r["diverged"]]
+           if r["group"] in (NEW, ALT) and r["controller"] in env + [evaluate.EXACT] and r["diverged"]]
     data["checks"] = [check(f"exact SMC and envelope-trained PDPs: no divergence on {data['n']} random envelope "
                             "trajectories, nominal and challenged", not bad, ", ".join(bad) or "none diverged",
                             applies=not ctx.quick)]
@@ -105,9 +107,9 @@ def merge_envelope(ctx: Context, parts: dict) -> dict:
 # --- the robustness envelope (issue 12 part 5) ----------------------------------------------------
 ROBUST_CONTROLLERS = {"exact SMC": None, "MLP PDP (envelope)": "pdp-mlp-envelope",
                       "LSTM PDP (envelope)": "pdp-lstm-envelope"}
-# The same controllers under issue 26's "ls" allocation, and the exact SMC under the paper's law.
-ROBUST_LS = {"exact SMC, ls law": None, "MLP PDP (envelope), ls law": "pdp-mlp-envelope",
-             "LSTM PDP (envelope), ls law": "pdp-lstm-envelope"}
+# The same controllers under the other slew-aware allocation, and the exact SMC under the paper's law.
+ROBUST_ALT = {f"exact SMC, {ALT}": None, f"MLP PDP (envelope), {ALT}": "pdp-mlp-envelope",
+              f"LSTM PDP (envelope), {ALT}": "pdp-lstm-envelope"}
 ROBUST_PAPER = {"exact SMC, paper's law": None}
 
 
@@ -126,8 +128,8 @@ def part_robustness(ctx: Context, name: str) -> dict:
     """One controller over the grid (tiltctl sweep --grid, maneuver 5, all challenges), in this process."""
     from tiltctl.app import sweep
     from tiltctl.app.sweep.executors import InlineExecutor
-    model = {**ROBUST_CONTROLLERS, **ROBUST_LS, **ROBUST_PAPER}[name]
-    law = "ls" if name in ROBUST_LS else "paper" if name in ROBUST_PAPER else None
+    model = {**ROBUST_CONTROLLERS, **ROBUST_ALT, **ROBUST_PAPER}[name]
+    law = ALT_ALLOCATION if name in ROBUST_ALT else "paper" if name in ROBUST_PAPER else None
     cfg = sweep.Config(level="mil", controller="smc" if model is None else "neural-smc",
                        model=None if model is None else str(ctx.out / "models" / model),
                        duration=2.0 if ctx.quick else 10.0, grid=robustness_grid(ctx.quick), allocation=law)
@@ -230,19 +232,17 @@ def stages(quick: bool) -> list:
         Part("eval-others", part_envelope_eval, {"which": "others"}, after=("train_pdp", "flight_logs.tlog"), est=90),
         *(Part(f"train-{a}-old", part_envelope_train, {"arch": a, "data": "data", "model": f"pdp-{a}-paper-inputs",
                                                        "inputs": "paper"}, after=("data",), est=40) for a in ("mlp", "lstm")),
-        Part("eval-ls", part_envelope_eval, {"which": "ls"},
+        Part("eval-alt", part_envelope_eval, {"which": "alt"},
              after=("envelope.train-mlp", "envelope.train-lstm"), est=60),
         Part("eval-old", part_envelope_eval, {"which": "old"},
              after=("envelope.train-mlp-old", "envelope.train-lstm-old", "flight_logs.tlog"), est=60),
     ), merge_envelope)
     trained = {"exact SMC": (), "MLP PDP (envelope)": ("envelope.train-mlp",),
                "LSTM PDP (envelope)": ("envelope.train-lstm",)}
-    trained.update({"exact SMC, ls law": (), "exact SMC, paper's law": (),
-                    "MLP PDP (envelope), ls law": ("envelope.train-mlp",),
-                    "LSTM PDP (envelope), ls law": ("envelope.train-lstm",)})
+    trained.update({**dict(zip(ROBUST_ALT, trained.values())), "exact SMC, paper's law": ()})
     robust = Stage("robustness", tuple(Part(name, part_robustness, {"name": name}, after=trained[name],
                                             est=20 if not trained[name] else 45)
-                                       for name in (*ROBUST_PAPER, *ROBUST_CONTROLLERS, *ROBUST_LS)),
+                                       for name in (*ROBUST_PAPER, *ROBUST_CONTROLLERS, *ROBUST_ALT)),
                    merge_robustness)
     parts = []
     flights = sample_flights(quick)

@@ -23,15 +23,20 @@ removes the start-from-rest transient in which the paper's law asks for tilts th
 tens of milliseconds later, with the full thrust already along them (issue 12: seed 188 and the
 random envelope trajectories diverged there).
 Two slew-aware allocations (``allocation``): "clip" (issue 12) sets each w^2 as above, one rotor at a
-time; "ls" (issue 26) keeps the same slew-limited tilts and chooses the four w^2 together, by a
-weighted least-squares fit of the whole wrench with the rotor forces along the reachable tilts
+time; "ls" (issue 26, the default) keeps the same slew-limited tilts and chooses the four w^2 together,
+by a weighted least-squares fit of the whole wrench with the rotor forces along the reachable tilts
 (``reachable_magnitudes``).  With the tilts fixed for a step the four w^2 still command the thrust and
 the three torques (yaw through the rotors' drag and tangential thrust), so the fit gives the attitude
 and yaw the wrench they asked for while the servos catch up, and the lateral force what the tilts can
 give.  Whenever the paper's tilts are within reach both give the paper's command (the fit is then
-exact).  Issue 26's study (tiltctl/app/benchmarks/slew_study.py): "clip" pays mostly in yaw, in a
+exact but for its Tikhonov term LS_RHO: a relative 1e-8 at most in the tests, below float32's rounding).  Issue 26's study (tiltctl/app/benchmarks/slew_study.py): "clip" pays mostly in yaw, in a
 limit cycle of the rate-limited tilts under the yaw loop's high gain that can last the whole flight
-(on the nominal plant, where the paper's law never asks for more than the reach after the first 2 s).
+(on the nominal plant, where the paper's law never asks for more than the reach after the first 2 s);
+"ls" pays only in the start from rest, where the reference's velocity asks for tilts of 40-85 deg
+within milliseconds and a law that assumes a 150 deg/s servo needs a quarter of a second to tilt that
+far.  The study's servo-match table: a law assuming the plant's own servo rate or a slower one never
+diverged, one assuming a faster servo did; so slew_dps is the servo's rate, and the price on an ideal
+servo is what assuming a real one costs.
 a and G come from a pluggable source with ``affine(x (B,12)) -> (a (B,6), G (B,6,8))``: the exact
 model (``ExactSource``) or the PDP networks (tiltctl.learning.pdp_source.PDPSource, tiltctl.learning.casadi_nets).
 """
@@ -58,9 +63,12 @@ PIVOT_MIN = 1e-6    # on the unit-diagonal Gram matrix; ~1/cond^2 of the row-sca
 # seeds and 0/100 challenged random envelope trajectories diverge, against 20/100 with the paper's law
 # (0 here).  A faster servo (600 deg/s) is flown correctly too: the limit is then never reached.
 SLEW_DPS = 150.0
-# The slew-aware allocations (module docstring); ALLOCATION is the default with slew_dps > 0.
+# The slew-aware allocations (module docstring); ALLOCATION is the default with slew_dps > 0.  "ls"
+# against "clip" on 100 random envelope trajectories of 30 s (`tiltctl evaluate --n 100 --duration 30`
+# with each allocation): median TT-MAE nominal 0.0047 against 0.0073, challenged 0.0107 against 0.0117,
+# neither diverging; its price is one 4 x 4 Cholesky fit per step (M4F: about 730 instructions).
 ALLOCATIONS = ("clip", "ls")
-ALLOCATION = "clip"
+ALLOCATION = "ls"
 # "ls": the weights of the wrench rows (X, Y, Z, phi, theta, psi of the row-scaled G) in the fit of
 # the rotor forces along the reachable tilts. The lateral rows weigh less: the tilts, not the four
 # rotor speeds, make lateral force, and a full weight trades attitude and yaw for it (issue 26's

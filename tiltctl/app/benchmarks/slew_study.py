@@ -16,6 +16,11 @@ how much it exceeds the servo's 150 deg/s, and, on those steps, the least worst 
 allocation with the same wrench could command (the 2-dimensional null space of G: found by bisection
 on a linear feasibility problem per step, for a sample of the steps): the part of the excess that is
 the null space's choice, not the demanded wrench's. Writes ``slew_study.json`` and ``slew_study.png``.
+
+``--servo-match`` instead flies the default allocation at each assumed servo rate (0: the paper's law)
+on plants whose only challenge is the servo's slew limit, at each rate (and the ideal servo): where the
+price on the ideal servo comes from (assuming a slow servo) and why it cannot be dropped (assuming a
+faster servo than the plant's diverges).
 """
 from __future__ import annotations
 
@@ -239,6 +244,40 @@ def figure(result: dict, path) -> Path:
     return plots._save(fig, path)
 
 
+# The servo-match table: the law's assumed servo rate (0: the paper's law) against the plant's (None:
+# the nominal plant's ideal servo), on the same flights, nothing else challenged.
+MATCH_LAW_DPS = (0.0, 150.0, 300.0, 600.0)
+MATCH_PLANT_DPS = (None, 600.0, 300.0, 150.0)
+
+
+def servo_match(n: int = 100, duration: float = 30.0) -> list[dict]:
+    """Each law (the default allocation at each MATCH_LAW_DPS) on plants whose only challenge is the
+    servo's slew limit (MATCH_PLANT_DPS): median TT-MAE and divergences per pair. Flown through the
+    compiled loop (tiltctl.vehicle.sim), about 1 CPU s per 100 flights of 30 s and pair."""
+    trajs = PAPER_ENVELOPE.draw(n, 0)
+    seeds = [1 + i for i in range(n)]
+    rows = []
+    for plant_dps in MATCH_PLANT_DPS:
+        ch = Challenges() if plant_dps is None else Challenges(servo_rate=True, servo_rate_dps=plant_dps)
+        for law_dps in MATCH_LAW_DPS:
+            res, _ = sim.simulate(smc.SMC(slew_dps=law_dps), trajs, seeds, duration, ch, log_every=10 ** 9)
+            tt = np.array([r.tt_mae for r in res])
+            rows.append({"plant_servo_dps": plant_dps, "law_slew_dps": law_dps,
+                         "median_tt_mae": float(np.median(tt)), "diverged": int(sum(r.diverged for r in res))})
+    return rows
+
+
+def format_servo_match(rows: list[dict]) -> str:
+    laws = sorted({r["law_slew_dps"] for r in rows})
+    head = "plant servo  " + "".join(f"{'paper (0)' if d == 0 else f'{smc.ALLOCATION} @ {d:g}':>18s}" for d in laws)
+    lines = [head]
+    for plant in dict.fromkeys(r["plant_servo_dps"] for r in rows):
+        cells = {r["law_slew_dps"]: r for r in rows if r["plant_servo_dps"] == plant}
+        lines.append(f"{'ideal' if plant is None else f'{plant:g} deg/s':11s}  "
+                     + "".join(f"{cells[d]['median_tt_mae']:>11.4f} ({cells[d]['diverged']:>3d})" for d in laws))
+    return "\n".join(lines) + "\n(median TT-MAE, diverged flights in brackets)"
+
+
 def default_laws() -> dict:
     def maker(**kw):
         def make():
@@ -257,9 +296,20 @@ def main(argv=None) -> int:
     p.add_argument("--duration", type=float, default=30.0)
     p.add_argument("--sample", type=int, default=3000, help="exceedance steps checked for the null-space part")
     p.add_argument("--out", default="build/slew26")
+    p.add_argument("--servo-match", action="store_true",
+                   help="only the servo-match table: each assumed servo rate on each plant servo rate")
     args = p.parse_args(argv)
-    res = study(default_laws(), args.n, args.duration, args.sample)
+    if args.n < 1 or not args.duration > 0:
+        p.error("--n: expected at least 1 flight; --duration: expected seconds > 0")
     out = Path(args.out)
+    if args.servo_match:
+        rows = servo_match(args.n, args.duration)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "servo_match.json").write_text(json.dumps(rows, indent=1))
+        print(format_servo_match(rows))
+        print(f"wrote {out / 'servo_match.json'}")
+        return 0
+    res = study(default_laws(), args.n, args.duration, args.sample)
     out.mkdir(parents=True, exist_ok=True)
     figure(res, out / "slew_study.png")
     for e in res["laws"].values():
