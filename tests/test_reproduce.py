@@ -129,8 +129,11 @@ def test_the_issue_12_sections_and_the_schedule(quick_run):
     out, _ = quick_run
     results = json.loads((out / "results.json").read_text())
     rob = results["robustness"]["controllers"]
-    from tiltctl.app.reproduce_beyond import ROBUST_ALT, ROBUST_CONTROLLERS, ROBUST_PAPER
-    assert set(rob) == {*ROBUST_CONTROLLERS, *ROBUST_ALT, *ROBUST_PAPER}      # issue 26: the laws side by side
+    from tiltctl.app.reproduce_beyond import ROBUST_ALT, ROBUST_CONTROLLERS, ROBUST_MATCHED, ROBUST_PAPER
+    # issue 26: the laws side by side, and the law told its servo with its check
+    assert set(rob) == {*ROBUST_CONTROLLERS, *ROBUST_ALT, *ROBUST_PAPER, *ROBUST_MATCHED}
+    names = [c["name"] for c in results["robustness"]["checks"]]
+    assert any(n.startswith(f"{m}: no divergence at any servo rate") for m in ROBUST_MATCHED for n in names)
     for g in (c["grid"] for c in rob.values()):
         assert [c["runs"] for c in g["cells"]] == [1] * 4 and g["paper_cells"] == [0]
     pts = results["samples"]["points"]
@@ -178,3 +181,9 @@ def test_the_old_defaults_fly_beside_the_new(quick_run):
     report_md = (out / "report.md").read_text()
     assert "| plant | old defaults: controller | old defaults: diverged |" in report_md
     assert "new defaults: median TT-MAE |" in report_md
+    # issue 26: the servo-match table, every assumed rate on every plant servo, and its check
+    from tiltctl.app.benchmarks.slew_study import MATCH_LAW_DPS, MATCH_PLANT_DPS
+    sm = env["servo_match"]["rows"]
+    assert {(r["plant_servo_dps"], r["law_slew_dps"]) for r in sm} == {(p, v) for p in MATCH_PLANT_DPS for v in MATCH_LAW_DPS}
+    assert "**Which servo the law assumes**" in report_md and "| ideal (nominal plant) |" in report_md
+    assert any(c["name"].startswith("slew-aware law: no divergence on a servo") for c in env["checks"])

@@ -33,3 +33,30 @@ def test_the_run_fails_on_a_failed_stage_or_a_failed_check(monkeypatch, tmp_path
     out = reproduce.run(tmp_path, quick=True, progress=False, workers=1)
     assert out["failed"] == failed and out["failed_checks"] == failed_checks
     assert out["exit_status"] == (1 if failed or failed_checks else 0)
+
+
+def test_the_law_told_its_servo_fails_on_a_divergence_in_its_region(tmp_path):
+    """reproduce's robustness check of the row told its servo (issue 26 part 4): a divergence at any
+    servo rate with wind and model error within the paper's fails it; one beyond them is data."""
+    from tiltctl.app import reproduce_beyond as rb
+    from tiltctl.app.reproduce_context import Context
+    from tiltctl.app.sweep.grid import summarise_grid
+
+    grid = rb.robustness_grid(True)              # wind 0, 0.2 x servo-rate 150, 600 x model-error 1
+
+    def part(diverged_cells):
+        rows = [{"cell": c, "seed": 1, "tt_mae": 0.01, "diverged": c in diverged_cells,
+                 **dict(zip(("wind_frac", "servo_rate_dps", "model_error"), vals))}
+                for c, vals in enumerate((w, s, m) for w in (0.0, 0.2) for s in (150.0, 600.0) for m in (1.0,))]
+        return {"grid": summarise_grid(rows, grid), "runs": len(rows), "diverged": len(diverged_cells),
+                "wall_s": 0.0, "results_file": "x.parquet", "duration_s": 2.0}
+
+    def verdict(diverged_cells):
+        ctx = Context(tmp_path, quick=False, progress=False)
+        checks = rb.merge_robustness(ctx, {name: part(diverged_cells) for name in rb.ROBUST_MATCHED})["checks"]
+        return [c for c in checks if c["name"].startswith(tuple(rb.ROBUST_MATCHED))]
+
+    assert [c["ok"] for c in verdict(set())] == [True]
+    assert [c["ok"] for c in verdict({3})] == [True]                  # wind 0.2: beyond the paper's
+    (bad,) = verdict({1})                                             # wind 0, 600 deg/s
+    assert bad["ok"] is False and bad["detail"] == "wind 0, 600 deg/s, model error 1: 1 of 1"

@@ -212,3 +212,16 @@ def test_other_allocation_export_every_level_bit_exact(other_gen):
     m4f = runs["m4f"]["step_instructions_max"]
     print(f"[{OTHER} law: M4F instructions per step, max over {n_steps} steps: {m4f}]")
     assert 0 < m4f <= budget["step_cost_max"]["instructions"], (m4f, budget["step_cost_max"])
+
+
+def test_servo_match_faults_only_a_law_no_faster_than_its_servo():
+    """The servo-match check (reproduce's, slew_study.servo_match_faults): a divergence counts against
+    a law told the plant's servo rate or a slower one (the ideal servo is faster than any), not against
+    a law told a faster servo or the paper's law."""
+    from tiltctl.app.benchmarks.slew_study import servo_match_faults
+    row = lambda plant, law, div: {"plant_servo_dps": plant, "law_slew_dps": law, "allocation": "ls",    # noqa: E731
+                                   "median_tt_mae": 0.01, "diverged": div}
+    assert servo_match_faults([row(150.0, 300.0, 5), row(150.0, 0.0, 9), row(None, 600.0, 0)]) == []
+    assert servo_match_faults([row(150.0, 150.0, 1)]) == ["ls @ 150 deg/s on a 150 deg/s servo: 1 diverged"]
+    assert servo_match_faults([row(None, 600.0, 2), row(300.0, 150.0, 1)]) == [
+        "ls @ 600 deg/s on the ideal servo: 2 diverged", "ls @ 150 deg/s on a 300 deg/s servo: 1 diverged"]

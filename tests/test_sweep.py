@@ -106,7 +106,9 @@ def test_bad_range_syntax(flag, text, capsys):
                                        (["--challenge", "gusts"], "--challenge"),
                                        (["--seeds", "0"], "--seeds"),
                                        (["--out", "x.csv"], "--out"),
-                                       (["--scheduler", "localhost:8786"], "--scheduler")])
+                                       (["--scheduler", "localhost:8786"], "--scheduler"),
+                                       (["--slew", "fast"], "--slew"), (["--slew", "-1"], "--slew"),
+                                       (["--slew", "matched", "--level", "sil"], "--slew")])
 def test_bad_input_names_the_flag(argv, flag, tmp_path, capsys):
     from tiltctl.app import cli
     assert cli.main(["sweep", *argv, *([] if "--out" in argv else ["--out", str(tmp_path / "r.parquet")])]) == 2
@@ -227,3 +229,22 @@ def test_grid_command_prints_the_map_and_exits_0(tmp_path, capsys):
     g = doc["grid"]
     assert g["axes"] == [["wind", [0.0, 0.1]], ["servo-rate", [150.0]]] and len(g["cells"]) == 2
     assert g["paper_cells"] == [1] and doc["runs"] == 2 and out.with_suffix(".png").stat().st_size > 5_000
+
+
+def test_a_law_told_its_servo_holds_where_the_default_diverges():
+    """--slew matched: each flight's law plans with that flight's own servo rate. On 50 deg/s servos
+    (a third of the 150 the default law assumes), wind 5 % of the weight and the paper's parameter
+    errors, the default law diverges on both seeds, the matched one on neither; each flight of a mixed
+    batch gets its own law (a 50 and a 600 deg/s cell flown in one task give what each flies alone)."""
+    from tiltctl.app.sweep.config import base_spec
+    from tiltctl.app.sweep.flights import run_batch
+    grid = sweep.parse_grid("wind=0.05,servo-rate=50,600,model-error=1")
+    runs = [[0, 1], [0, 2], [1, 1]]
+    default = run_batch({**base_spec(sweep.Config(duration=10.0, grid=grid)), "runs": runs})
+    matched_spec = base_spec(sweep.Config(duration=10.0, grid=grid, slew="matched"))
+    matched = run_batch({**matched_spec, "runs": runs})
+    assert [r["diverged"] for r in default[:2]] == [True, True]
+    assert [r["diverged"] for r in matched] == [False, False, False]
+    told = run_batch({**base_spec(sweep.Config(duration=10.0, grid=grid, slew=600.0)), "runs": [[1, 1]]})[0]
+    alone = run_batch({**matched_spec, "runs": [[0, 1]]})[0]
+    assert matched[2]["tt_mae"] == told["tt_mae"] and matched[0]["tt_mae"] == alone["tt_mae"]

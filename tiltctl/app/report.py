@@ -252,8 +252,27 @@ def render_envelope(d: dict) -> tuple[str, str]:
              "\"clip\" allocation, beside the paper's law (the old defaults' exact SMC) and issue 26's \"ls\" (the new "
              "defaults'); the side-by-side table's columns." if ALT_GROUP in d.get("groups", {}) else "")
           + "\n\nA learned controller of the new defaults that diverges where the exact SMC flies through: "
-          + ("; ".join(d["verdict"]["failed"]) or "none") + ".")
+          + ("; ".join(d["verdict"]["failed"]) or "none") + "."
+          + (_servo_match_md(d["servo_match"]) if "servo_match" in d else ""))
     return "Beyond the paper's trajectories", md
+
+
+def _servo_match_md(sm: dict) -> str:
+    """Issue 26's servo-match table: the law's assumed servo rate (columns) on each plant servo (rows)."""
+    laws = sorted({r["law_slew_dps"] for r in sm["rows"]})
+    alloc = sm["rows"][0]["allocation"]
+    head = ["plant's servo"] + [("paper's law (0)" if v == 0 else f"{alloc} law told {v:g} deg/s") for v in laws]
+    rows = []
+    for plant in dict.fromkeys(r["plant_servo_dps"] for r in sm["rows"]):
+        cells = {r["law_slew_dps"]: r for r in sm["rows"] if r["plant_servo_dps"] == plant}
+        rows.append(["ideal (nominal plant)" if plant is None else f"{plant:g} deg/s"]
+                    + [f"{cells[v]['median_tt_mae']:.4f} ({cells[v]['diverged']} / {sm['n']} diverged)" for v in laws])
+    return ("\n\n**Which servo the law assumes** (`python -m tiltctl.app.benchmarks.slew_study --servo-match`; "
+            f"the same {sm['n']} envelope trajectories, {sm['duration_s']:g} s, the servo's slew limit the plant's "
+            "only challenge; median TT-MAE): a law told the plant's own servo rate or a slower one holds, one told "
+            "a faster servo diverges, so the slew-aware law's price on the nominal plant's ideal servo (its first "
+            "row) is what planning for a real servo costs; set `slew_dps` to the servo's rate.\n\n"
+            + table(head, rows))
 
 
 def render_robustness(d: dict) -> tuple[str, str]:
@@ -276,7 +295,9 @@ def render_robustness(d: dict) -> tuple[str, str]:
           "the switching gain has to dominate the model error on top of the disturbance, and a PDP's own error "
           "adds to it. The paper flies one condition (wind 5-10 % of the weight, 150 deg/s, model error 1): the "
           "cells nearest to it are its column below and the dashed cells of the map. TT-MAE per cell is the "
-          "median over the flights that did not diverge.\n\n"
+          "median over the flights that did not diverge. The slew-aware laws plan with a 150 deg/s servo, except "
+          "the row *told its servo* (`tiltctl sweep --slew matched`), whose law is set to each cell's servo rate, "
+          "as a user sets `slew_dps` to the vehicle's servo.\n\n"
           + table(["controller", "cells", "cells with no divergence", "flights diverged", "paper's condition diverged",
                    "no-divergence region (per model error: servo rates with no divergence up to the largest wind)"],
                   rows)

@@ -73,6 +73,15 @@ def part_envelope_eval(ctx: Context, which: str) -> dict:
     return {k: ev[k] for k in ("n", "duration_s", "results", "verdict", "groups")}
 
 
+def part_servo_match(ctx: Context) -> dict:
+    """Issue 26's servo-match table (tiltctl.app.benchmarks.slew_study.servo_match): the default law at
+    each assumed servo rate (and the paper's law) on plants whose only challenge is the servo's slew
+    limit, at each rate and the ideal servo: why the law pays on the nominal plant, and why it must."""
+    from tiltctl.app.benchmarks.slew_study import servo_match
+    n, duration = (2, 1.0) if ctx.quick else (12, 20.0)
+    return {"n": n, "duration_s": duration, "rows": servo_match(n, duration)}
+
+
 def merge_envelope(ctx: Context, parts: dict) -> dict:
     """Beyond the paper's trajectories: the evaluations' tables joined, the old defaults beside the new
     (the exact SMC of a group flies the same flights in each of its parts: its rows are taken from the
@@ -101,6 +110,13 @@ def merge_envelope(ctx: Context, parts: dict) -> dict:
     data["checks"] = [check(f"exact SMC and envelope-trained PDPs: no divergence on {data['n']} random envelope "
                             "trajectories, nominal and challenged", not bad, ", ".join(bad) or "none diverged",
                             applies=not ctx.quick)]
+    if "servo-match" in parts:
+        from tiltctl.app.benchmarks.slew_study import servo_match_faults
+        data["servo_match"] = parts["servo-match"]
+        faults = servo_match_faults(data["servo_match"]["rows"])
+        data["checks"].append(check("slew-aware law: no divergence on a servo at least as fast as it assumes "
+                                    "(servo-match table)", not faults, "; ".join(faults) or "none diverged",
+                                    applies=not ctx.quick))
     return data
 
 
@@ -111,6 +127,11 @@ ROBUST_CONTROLLERS = {"exact SMC": None, "MLP PDP (envelope)": "pdp-mlp-envelope
 ROBUST_ALT = {f"exact SMC, {ALT}": None, f"MLP PDP (envelope), {ALT}": "pdp-mlp-envelope",
               f"LSTM PDP (envelope), {ALT}": "pdp-lstm-envelope"}
 ROBUST_PAPER = {"exact SMC, paper's law": None}
+# The exact SMC whose law is told each flight's own servo rate (tiltctl sweep --slew matched): what a
+# law set to the vehicle's servo holds, the 50 deg/s column included (issue 26 part 4).
+ROBUST_MATCHED = {"exact SMC, told its servo": None}
+# Issue 26 part 4's region: up to the paper's wind (10 % of the weight) and model error 1, every servo rate.
+MATCHED_REGION = {"wind_frac": 0.10, "model_error": 1.0}
 
 
 def robustness_grid(quick: bool):
@@ -128,12 +149,13 @@ def part_robustness(ctx: Context, name: str) -> dict:
     """One controller over the grid (tiltctl sweep --grid, maneuver 5, all challenges), in this process."""
     from tiltctl.app import sweep
     from tiltctl.app.sweep.executors import InlineExecutor
-    model = {**ROBUST_CONTROLLERS, **ROBUST_ALT, **ROBUST_PAPER}[name]
+    model = {**ROBUST_CONTROLLERS, **ROBUST_ALT, **ROBUST_PAPER, **ROBUST_MATCHED}[name]
     law = ALT_ALLOCATION if name in ROBUST_ALT else "paper" if name in ROBUST_PAPER else None
+    slew = "matched" if name in ROBUST_MATCHED else None
     cfg = sweep.Config(level="mil", controller="smc" if model is None else "neural-smc",
                        model=None if model is None else str(ctx.out / "models" / model),
-                       duration=2.0 if ctx.quick else 10.0, grid=robustness_grid(ctx.quick), allocation=law)
-    out = ctx.out / "robustness" / f"{model or 'smc'}{'-' + law if law else ''}.parquet"
+                       duration=2.0 if ctx.quick else 10.0, grid=robustness_grid(ctx.quick), allocation=law, slew=slew)
+    out = ctx.out / "robustness" / f"{model or 'smc'}{'-' + law if law else ''}{'-' + slew if slew else ''}.parquet"
     out.parent.mkdir(parents=True, exist_ok=True)
     res = sweep.run(cfg, _robust_seeds(ctx), out, executor=InlineExecutor(), batch=60, progress=False,
                     make_plot=False, fresh=True)
@@ -152,6 +174,12 @@ def merge_robustness(ctx: Context, parts: dict) -> dict:
     checks = [check("exact SMC and envelope-trained PDPs: no divergence at the paper's challenged condition "
                     "(the grid's cells nearest to it)", not paper_bad, ", ".join(paper_bad) or "none diverged",
                     applies=not ctx.quick)]
+    for name in (n for n in ROBUST_MATCHED if n in parts):
+        bad = [f"wind {c['wind_frac']:g}, {c['servo_rate_dps']:g} deg/s, model error {c['model_error']:g}: "
+               f"{c['diverged']} of {c['runs']}" for c in parts[name]["grid"]["cells"]
+               if c["diverged"] and all(c[k] <= v for k, v in MATCHED_REGION.items())]
+        checks.append(check(f"{name}: no divergence at any servo rate up to the paper's wind and model error 1",
+                            not bad, "; ".join(bad) or "none diverged", applies=not ctx.quick))
     return {"controllers": parts, "seeds": seeds, "duration_s": first["duration_s"], "figure": fig.name,
             "checks": checks}
 
@@ -234,15 +262,17 @@ def stages(quick: bool) -> list:
                                                        "inputs": "paper"}, after=("data",), est=40) for a in ("mlp", "lstm")),
         Part("eval-alt", part_envelope_eval, {"which": "alt"},
              after=("envelope.train-mlp", "envelope.train-lstm"), est=60),
+        Part("servo-match", part_servo_match, est=30),
         Part("eval-old", part_envelope_eval, {"which": "old"},
              after=("envelope.train-mlp-old", "envelope.train-lstm-old", "flight_logs.tlog"), est=60),
     ), merge_envelope)
     trained = {"exact SMC": (), "MLP PDP (envelope)": ("envelope.train-mlp",),
                "LSTM PDP (envelope)": ("envelope.train-lstm",)}
-    trained.update({**dict(zip(ROBUST_ALT, trained.values())), "exact SMC, paper's law": ()})
+    trained.update({**dict(zip(ROBUST_ALT, trained.values())), "exact SMC, paper's law": (),
+                    **{name: () for name in ROBUST_MATCHED}})
     robust = Stage("robustness", tuple(Part(name, part_robustness, {"name": name}, after=trained[name],
                                             est=20 if not trained[name] else 45)
-                                       for name in (*ROBUST_PAPER, *ROBUST_CONTROLLERS, *ROBUST_ALT)),
+                                       for name in (*ROBUST_PAPER, *ROBUST_CONTROLLERS, *ROBUST_ALT, *ROBUST_MATCHED)),
                    merge_robustness)
     parts = []
     flights = sample_flights(quick)

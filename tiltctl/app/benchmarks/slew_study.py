@@ -262,9 +262,21 @@ def servo_match(n: int = 100, duration: float = 30.0) -> list[dict]:
         for law_dps in MATCH_LAW_DPS:
             res, _ = sim.simulate(smc.SMC(slew_dps=law_dps), trajs, seeds, duration, ch, log_every=10 ** 9)
             tt = np.array([r.tt_mae for r in res])
-            rows.append({"plant_servo_dps": plant_dps, "law_slew_dps": law_dps,
+            rows.append({"plant_servo_dps": plant_dps, "law_slew_dps": law_dps, "allocation": smc.ALLOCATION,
                          "median_tt_mae": float(np.median(tt)), "diverged": int(sum(r.diverged for r in res))})
     return rows
+
+
+def servo_match_faults(rows: list[dict]) -> list[str]:
+    """The pairs that break the rule the table shows: a law that assumes the plant's own servo rate or
+    a slower one (the ideal servo is faster than any) never diverges. Empty when it holds."""
+    bad = []
+    for r in rows:
+        plant = float("inf") if r["plant_servo_dps"] is None else r["plant_servo_dps"]
+        if r["law_slew_dps"] > 0 and r["law_slew_dps"] <= plant and r["diverged"]:
+            servo = "the ideal servo" if r["plant_servo_dps"] is None else f"a {plant:g} deg/s servo"
+            bad.append(f"{r['allocation']} @ {r['law_slew_dps']:g} deg/s on {servo}: {r['diverged']} diverged")
+    return bad
 
 
 def format_servo_match(rows: list[dict]) -> str:

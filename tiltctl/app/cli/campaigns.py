@@ -31,6 +31,15 @@ def _parse_challenges(text: str | None) -> tuple:
     return tuple(c for c in CHALLENGES if c in names)
 
 
+def _parse_slew(text: str | None):
+    if text is None or text == "matched":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise ValueError(f"--slew: expected the law's servo rate in deg/s or matched, found {text!r}") from None
+
+
 def config_from_args(args):
     """The sweep's typed settings (tiltctl.app.sweep.Config) from the command's flags."""
     from tiltctl.app import sweep
@@ -47,7 +56,8 @@ def config_from_args(args):
     cfg = sweep.Config(level=args.level, controller=args.controller, net=args.net, model=args.model,
                  maneuver=args.maneuver, duration=args.duration, challenges=tuple(c for c in CHALLENGES if c in ch),
                  wind=wind, servo_rate=servo, actuation_mode=args.actuation_mode, grid=grid,
-                 vehicle=None if getattr(args, "vehicle", None) is None else vehicle_setup(args.vehicle).record())
+                 vehicle=None if getattr(args, "vehicle", None) is None else vehicle_setup(args.vehicle).record(),
+                 slew=_parse_slew(getattr(args, "slew", None)))
     sweep.validate(cfg)
     return cfg
 
@@ -196,6 +206,10 @@ def register(sub) -> None:
                         "parameter errors: 0 exact, 1 the paper's); several axes comma-separated or as repeated "
                         "--grid; each cell flies every seed of --seeds (cells x seeds flights: pass a few seeds); "
                         "an axis turns its challenge on")
+    p.add_argument("--slew", metavar="DEG_S|matched",
+                   help="the servo rate the SMC's slew-aware law plans with (deg/s; 0 the paper's law; default 150), "
+                        "or matched: each flight's law told that flight's own servo rate (its grid cell's or its "
+                        "--servo-rate draw): what a law set to the vehicle's servo holds (MIL only)")
     add_vehicle_arg(p)
     p.add_argument("--batch", type=int, metavar="N", help="runs per task (default 10 at mil, 50 for a grid, 2 at sil)")
     p.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: the number of cores)")

@@ -79,6 +79,9 @@ class Config:
     vehicle: dict | None = None      # the vehicle every flight flies (tiltctl.vehicle.vehicles.Vehicle.record()); None: nominal
     allocation: str | None = None    # the SMC's slew-aware allocation (tiltctl.control.smc.ALLOCATIONS) or "paper" (the
                                      # paper's law, slew_dps 0); None: the default law
+    slew: float | str | None = None  # the servo rate the SMC's law plans with (deg/s, 0 the paper's law), or "matched":
+                                     # each flight's own servo (its cell's or draw's rate; no servo challenge: ideal, 0);
+                                     # None: the default (smc.SLEW_DPS)
 
     def key(self) -> dict:
         d = dataclasses.asdict(self)
@@ -90,6 +93,8 @@ class Config:
             d.pop("vehicle")
         if d["allocation"] is None:  # and before the allocation could be chosen
             d.pop("allocation")
+        if d["slew"] is None:        # and before the law's servo rate could be
+            d.pop("slew")
         return json.loads(json.dumps(d))
 
 
@@ -147,6 +152,16 @@ def validate(cfg: Config) -> None:
             raise ValueError(f"allocation: expected one of {', '.join(ALLOCATIONS)} or paper, found {cfg.allocation!r}")
         if cfg.level != "mil" or cfg.controller == "direct":
             raise ValueError("allocation: the SMC's allocation at --level mil (smc or neural-smc)")
+    if cfg.slew is not None:
+        if cfg.slew != "matched" and not (isinstance(cfg.slew, (int, float)) and math.isfinite(cfg.slew)
+                                          and cfg.slew >= 0):
+            raise ValueError(f"--slew: expected the law's servo rate in deg/s (a number >= 0; 0 the paper's law) "
+                             f"or matched, found {cfg.slew!r}")
+        if cfg.level != "mil" or cfg.controller == "direct":
+            raise ValueError("--slew: the SMC's law at --level mil (smc or neural-smc); at sil the export's "
+                             "slew_dps is compiled in (tiltctl export --gains)")
+        if cfg.allocation == "paper":
+            raise ValueError("--slew: not with the paper's allocation (it plans with no servo rate)")
     if cfg.maneuver not in (1, 2, 3, 4, 5):
         raise ValueError(f"--maneuver: expected 1..5, found {cfg.maneuver!r}")
     if not (cfg.duration > 0 and math.isfinite(cfg.duration)):
@@ -199,6 +214,8 @@ def base_spec(cfg: Config) -> dict:
             "vehicle": cfg.vehicle}
     if cfg.allocation is not None:
         spec["allocation"] = cfg.allocation
+    if cfg.slew is not None:
+        spec["slew"] = cfg.slew if cfg.slew == "matched" else float(cfg.slew)
     spec["label"] = cfg.controller if cfg.controller == "smc" else f"{cfg.controller}-{cfg.net or 'lstm'}"
     if cfg.controller != "smc":
         spec["model_files"] = _model_files(cfg)

@@ -71,9 +71,13 @@ def mixed_plant(challenged, seeds):
 _CACHE: dict = {}
 
 
-def _controller(spec: dict):
+def _controller(spec: dict, slew: float | None = None):
+    """The MIL controller of the spec (cached per process); ``slew``: the servo rate its law plans with
+    (deg/s; None: the spec's, else the default)."""
     from tiltctl.app import controllers
-    key = ("py", spec["controller"], spec.get("net"), spec.get("model_sha256"), spec.get("allocation"))
+    if slew is None and spec.get("slew") not in (None, "matched"):
+        slew = spec["slew"]
+    key = ("py", spec["controller"], spec.get("net"), spec.get("model_sha256"), spec.get("allocation"), slew)
     if key not in _CACHE:
         model_dir = materialise("models", spec["model_files"]) if spec.get("model_files") else None
         if spec["controller"] != "smc":
@@ -82,13 +86,14 @@ def _controller(spec: dict):
                 torch.set_num_threads(1)
             except Exception:   # noqa: BLE001 - torch missing means no neural controller anyway
                 pass
-        if spec.get("allocation") is not None:       # the SMC under another slew-aware allocation
+        if spec.get("allocation") is not None or slew is not None:     # the SMC under another law
             source = None if spec["controller"] == "smc" else controllers.neural_source(
                 controllers.resolve(spec["controller"], spec.get("net"), model_dir)[1])
-            if spec["allocation"] == "paper":
+            if spec.get("allocation") == "paper":
                 _CACHE[key] = controllers.SMC(source=source, slew_dps=0.0)
             else:
-                _CACHE[key] = controllers.SMC(source=source, allocation=spec["allocation"])
+                _CACHE[key] = controllers.SMC(source=source, allocation=spec.get("allocation"),
+                                              **({} if slew is None else {"slew_dps": float(slew)}))
         else:
             _CACHE[key] = controllers.make(spec["controller"], spec.get("net"), model_dir)
     return _CACHE[key]
@@ -160,6 +165,17 @@ def runs_of(spec: dict) -> list[tuple]:
     return [(None, int(s)) for s in spec["seeds"]]
 
 
+def _law_groups(spec: dict, ch, servo, n: int) -> list[tuple]:
+    """The batch's flights by the servo rate their law plans with: [(slew or None, [indices])]. One
+    group (the spec's law) unless spec["slew"] is "matched": then each flight's law is told its own
+    servo (its row of ``servo``, else the plant's servo challenge rate, else the ideal servo: 0)."""
+    if spec.get("slew") != "matched":
+        return [(None, list(range(n)))]
+    own = ch.servo_rate_dps if ch.servo_rate else 0.0
+    rates = [own if servo is None or servo[i] is None else float(servo[i]) for i in range(n)]
+    return [(r, [i for i in range(n) if rates[i] == r]) for r in dict.fromkeys(rates)]
+
+
 def run_batch(spec: dict) -> list[dict]:
     """One task: the runs of spec["seeds"] (or a grid's spec["runs"]) -> one row per run. The function
     both executors call."""
@@ -177,10 +193,15 @@ def run_batch(spec: dict) -> list[dict]:
     merr = [v["model_error"] for v in vals] if "model-error" in axes else None
     rows = []
     if spec["level"] == "mil":
-        ctrl = _controller(spec)
-        plant = sweep_plant(ch, seeds, wind, servo, merr)
-        res, wall = sim.simulate(ctrl, [traj] * len(seeds), seeds, spec["duration"], ch, plant=plant,
-                                 log_every=10 ** 9)
+        res, wall = [None] * len(seeds), 0.0
+        for laws_slew, idx in _law_groups(spec, ch, servo, len(seeds)):
+            pick = lambda v: None if v is None else [v[i] for i in idx]      # noqa: E731
+            plant = sweep_plant(ch, pick(seeds), pick(wind), pick(servo), pick(merr))
+            got, w = sim.simulate(_controller(spec, laws_slew), [traj] * len(idx), pick(seeds), spec["duration"], ch,
+                                  plant=plant, log_every=10 ** 9)
+            wall += w
+            for i, r in zip(idx, got):
+                res[i] = r
         task_wall, task_cpu = time.perf_counter() - t0, time.process_time() - c0
         for s, v, r in zip(seeds, vals, res):
             rows.append(_row(spec, s, v, {"tt_mae": r.tt_mae, "tt_mae_axes": r.tt_mae_axes, "diverged": r.diverged,
