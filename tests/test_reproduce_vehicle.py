@@ -134,3 +134,19 @@ def test_a_residual_level_with_the_nominal_smc_fails(tmp_path, parts, where):
     ctx = Context(tmp_path, quick=False, progress=False)
     parts[f"learn-{where}"]["flights"] = _flights(dict(SCALE, residual=1.0))
     assert len(_failed(ctx, parts)) == 1
+
+
+def test_every_controller_is_told_the_plants_servo():
+    """The stage's flights: each controller's law is built for the plant it flies, the paper's law
+    (slew 0) on the plant without challenges (an ideal servo) and 150 deg/s on the challenged one."""
+    from tiltctl.vehicle import trajectory, vehicles
+    from tiltctl.vehicle.plant import Challenges
+    told = []
+
+    def make(slew):
+        told.append(slew)
+        return rv._exact_smc()(slew)
+
+    out = rv._fly({"smc": make}, vehicles.named("paper"), [trajectory.maneuver(5)], 0.05)
+    assert told == [0.0, Challenges().servo_rate_dps] and set(out) == {"nominal", "challenged"}
+    assert out["nominal"]["smc"]["div"] == [0] and len(out["challenged"]["smc"]["tt"]) == 1

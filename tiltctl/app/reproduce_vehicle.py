@@ -65,15 +65,20 @@ def _flights(ctx: Context, vehicle: str) -> tuple[list, float]:
 
 
 def _fly(ctrls: dict, vehicle, trajs, duration: float, plants=PLANTS) -> dict:
-    """{plant: {controller: {"tt": [TT-MAE per flight], "div": [0/1 per flight]}}}; flight i has seed i + 1."""
+    """{plant: {controller: {"tt": [TT-MAE per flight], "div": [0/1 per flight]}}}; flight i has seed i + 1.
+    ``ctrls``: {name: make(slew_dps) -> controller}; every controller's law is told the plant's servo
+    (Challenges.servo_dps: the paper's law on the nominal plant's ideal servo, 150 deg/s on the
+    challenged plant's), as a user sets slew_dps to the vehicle's servo (issue 26's servo-match
+    table: planning for a slower servo than the plant's is the nominal price every model pays alike)."""
     from tiltctl.vehicle import sim
     from tiltctl.vehicle.plant import Challenges
     out = {}
     for plant in plants:
         ch = Challenges.parse(None, all_on=plant == "challenged", vehicle=vehicle)
         out[plant] = {}
-        for name, ctrl in ctrls.items():
-            res, _ = sim.simulate(ctrl, trajs, list(range(1, len(trajs) + 1)), duration, ch, log_every=10 ** 9)
+        for name, make in ctrls.items():
+            res, _ = sim.simulate(make(ch.servo_dps), trajs, list(range(1, len(trajs) + 1)), duration, ch,
+                                  log_every=10 ** 9)
             out[plant][name] = {"tt": [float(r.tt_mae) for r in res], "div": [int(r.diverged) for r in res]}
     return out
 
@@ -87,8 +92,15 @@ def _residual(ctx: Context, ds, out_dir) -> dict:
 
 
 def _residual_smc(model_dir):
+    """make(slew_dps) -> the residual PDP's SMC (the nets loaded once)."""
     from tiltctl.app.controllers import neural_source
-    return SMC(source=neural_source(model_dir))
+    source = neural_source(model_dir)
+    return lambda slew: SMC(source=source, slew_dps=slew)
+
+
+def _exact_smc(params=None):
+    """make(slew_dps) -> the exact SMC with the nominal model, or told ``params``."""
+    return lambda slew: SMC(slew_dps=slew, **({} if params is None else {"params": params}))
 
 
 def part_vehicle_learn(ctx: Context, vehicle: str) -> dict:
@@ -108,7 +120,7 @@ def part_vehicle_learn(ctx: Context, vehicle: str) -> dict:
     err = {f"{a}/{b}": abs(ratio(fit.params, a, b) / ratio(v.params, a, b) - 1)
            for a, b in (("kf", "m"), ("km", "Izz"), ("kf", "Ixx"), ("kf", "Iyy"))}
     trajs, dur = _flights(ctx, vehicle)
-    ctrls = {"smc": SMC(), "oracle": SMC(params=v.params), "identified": SMC(params=fit.params),
+    ctrls = {"smc": _exact_smc(), "oracle": _exact_smc(v.params), "identified": _exact_smc(fit.params),
              "residual": _residual_smc(folder / "pdp-mlp-residual")}
     return {"vehicle": v.record(), "named": vehicle in VEHICLES, "data_samples": int(len(ds.arrays["t"])),
             "flight_s": float(len(ds.arrays["t"]) * ds.meta["log_dt_s"]),

@@ -69,6 +69,12 @@ class Challenges:
     def names(self) -> list[str]:
         return [n for n in CHALLENGES if getattr(self, n.replace("-", "_"))]
 
+    @property
+    def servo_dps(self) -> float:
+        """The plant's servo slew rate (deg/s), 0 for the ideal servo (no servo-rate challenge): what a
+        slew-aware law told its servo plans with (tiltctl.control.smc: slew_dps 0 is the paper's law)."""
+        return float(self.servo_rate_dps) if self.servo_rate else 0.0
+
     def plant_params(self, nominal: VehicleParams = NOMINAL) -> VehicleParams:
         if self.vehicle is not None:
             return self.vehicle.params

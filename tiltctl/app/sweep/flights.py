@@ -171,7 +171,7 @@ def _law_groups(spec: dict, ch, servo, n: int) -> list[tuple]:
     servo (its row of ``servo``, else the plant's servo challenge rate, else the ideal servo: 0)."""
     if spec.get("slew") != "matched":
         return [(None, list(range(n)))]
-    own = ch.servo_rate_dps if ch.servo_rate else 0.0
+    own = ch.servo_dps
     rates = [own if servo is None or servo[i] is None else float(servo[i]) for i in range(n)]
     return [(r, [i for i in range(n) if rates[i] == r]) for r in dict.fromkeys(rates)]
 
