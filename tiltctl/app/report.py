@@ -259,14 +259,13 @@ def render_envelope(d: dict) -> tuple[str, str]:
 
 def _servo_match_md(sm: dict) -> str:
     """Issue 26's servo-match table: the law's assumed servo rate (columns) on each plant servo (rows)."""
-    laws = sorted({r["law_slew_dps"] for r in sm["rows"]})
+    from tiltctl.app.benchmarks.slew_study import servo_match_grid
+    laws, plants, cells = servo_match_grid(sm["rows"])
     alloc = sm["rows"][0]["allocation"]
     head = ["plant's servo"] + [("paper's law (0)" if v == 0 else f"{alloc} law told {v:g} deg/s") for v in laws]
-    rows = []
-    for plant in dict.fromkeys(r["plant_servo_dps"] for r in sm["rows"]):
-        cells = {r["law_slew_dps"]: r for r in sm["rows"] if r["plant_servo_dps"] == plant}
-        rows.append(["ideal (nominal plant)" if plant is None else f"{plant:g} deg/s"]
-                    + [f"{cells[v]['median_tt_mae']:.4f} ({cells[v]['diverged']} / {sm['n']} diverged)" for v in laws])
+    rows = [["ideal (nominal plant)" if plant is None else f"{plant:g} deg/s"]
+            + [f"{cells[plant, v]['median_tt_mae']:.4f} ({cells[plant, v]['diverged']} / {sm['n']} diverged)"
+               for v in laws] for plant in plants]
     return ("\n\n**Which servo the law assumes** (`python -m tiltctl.app.benchmarks.slew_study --servo-match`; "
             f"the same {sm['n']} envelope trajectories, {sm['duration_s']:g} s, the servo's slew limit the plant's "
             "only challenge; median TT-MAE): a law told the plant's own servo rate or a slower one holds, one told "

@@ -124,8 +124,7 @@ def merge_envelope(ctx: Context, parts: dict) -> dict:
 ROBUST_CONTROLLERS = {"exact SMC": None, "MLP PDP (envelope)": "pdp-mlp-envelope",
                       "LSTM PDP (envelope)": "pdp-lstm-envelope"}
 # The same controllers under the other slew-aware allocation, and the exact SMC under the paper's law.
-ROBUST_ALT = {f"exact SMC, {ALT}": None, f"MLP PDP (envelope), {ALT}": "pdp-mlp-envelope",
-              f"LSTM PDP (envelope), {ALT}": "pdp-lstm-envelope"}
+ROBUST_ALT = {f"{name}, {ALT}": model for name, model in ROBUST_CONTROLLERS.items()}
 ROBUST_PAPER = {"exact SMC, paper's law": None}
 # The exact SMC whose law is told each flight's own servo rate (tiltctl sweep --slew matched): what a
 # law set to the vehicle's servo holds, the 50 deg/s column included (issue 26 part 4).
@@ -268,8 +267,8 @@ def stages(quick: bool) -> list:
     ), merge_envelope)
     trained = {"exact SMC": (), "MLP PDP (envelope)": ("envelope.train-mlp",),
                "LSTM PDP (envelope)": ("envelope.train-lstm",)}
-    trained.update({**dict(zip(ROBUST_ALT, trained.values())), "exact SMC, paper's law": (),
-                    **{name: () for name in ROBUST_MATCHED}})
+    trained.update({**{f"{name}, {ALT}": after for name, after in trained.items()},
+                    **{name: () for name in (*ROBUST_PAPER, *ROBUST_MATCHED)}})
     robust = Stage("robustness", tuple(Part(name, part_robustness, {"name": name}, after=trained[name],
                                             est=20 if not trained[name] else 45)
                                        for name in (*ROBUST_PAPER, *ROBUST_CONTROLLERS, *ROBUST_ALT, *ROBUST_MATCHED)),

@@ -279,14 +279,22 @@ def servo_match_faults(rows: list[dict]) -> list[str]:
     return bad
 
 
-def format_servo_match(rows: list[dict]) -> str:
+def servo_match_grid(rows: list[dict]) -> tuple[list, list, dict]:
+    """The table's layout: the laws' servo rates (columns, ascending), the plants' (rows, as flown) and
+    the row of each (plant, law) pair."""
     laws = sorted({r["law_slew_dps"] for r in rows})
+    plants = list(dict.fromkeys(r["plant_servo_dps"] for r in rows))
+    return laws, plants, {(r["plant_servo_dps"], r["law_slew_dps"]): r for r in rows}
+
+
+def format_servo_match(rows: list[dict]) -> str:
+    laws, plants, cells = servo_match_grid(rows)
     head = "plant servo  " + "".join(f"{'paper (0)' if d == 0 else f'{smc.ALLOCATION} @ {d:g}':>18s}" for d in laws)
     lines = [head]
-    for plant in dict.fromkeys(r["plant_servo_dps"] for r in rows):
-        cells = {r["law_slew_dps"]: r for r in rows if r["plant_servo_dps"] == plant}
+    for plant in plants:
         lines.append(f"{'ideal' if plant is None else f'{plant:g} deg/s':11s}  "
-                     + "".join(f"{cells[d]['median_tt_mae']:>11.4f} ({cells[d]['diverged']:>3d})" for d in laws))
+                     + "".join(f"{cells[plant, d]['median_tt_mae']:>11.4f} ({cells[plant, d]['diverged']:>3d})"
+                               for d in laws))
     return "\n".join(lines) + "\n(median TT-MAE, diverged flights in brackets)"
 
 

@@ -77,7 +77,10 @@ def _controller(spec: dict, slew: float | None = None):
     from tiltctl.app import controllers
     if slew is None and spec.get("slew") not in (None, "matched"):
         slew = spec["slew"]
-    key = ("py", spec["controller"], spec.get("net"), spec.get("model_sha256"), spec.get("allocation"), slew)
+    allocation = spec.get("allocation")
+    if allocation == "paper":           # the paper's law: no slew plan (config.validate: no --slew with it)
+        allocation, slew = None, 0.0
+    key = ("py", spec["controller"], spec.get("net"), spec.get("model_sha256"), allocation, slew)
     if key not in _CACHE:
         model_dir = materialise("models", spec["model_files"]) if spec.get("model_files") else None
         if spec["controller"] != "smc":
@@ -86,14 +89,11 @@ def _controller(spec: dict, slew: float | None = None):
                 torch.set_num_threads(1)
             except Exception:   # noqa: BLE001 - torch missing means no neural controller anyway
                 pass
-        if spec.get("allocation") is not None or slew is not None:     # the SMC under another law
+        if allocation is not None or slew is not None:     # the SMC under another law
             source = None if spec["controller"] == "smc" else controllers.neural_source(
                 controllers.resolve(spec["controller"], spec.get("net"), model_dir)[1])
-            if spec.get("allocation") == "paper":
-                _CACHE[key] = controllers.SMC(source=source, slew_dps=0.0)
-            else:
-                _CACHE[key] = controllers.SMC(source=source, allocation=spec.get("allocation"),
-                                              **({} if slew is None else {"slew_dps": float(slew)}))
+            _CACHE[key] = controllers.SMC(source=source, allocation=allocation,
+                                          **({} if slew is None else {"slew_dps": float(slew)}))
         else:
             _CACHE[key] = controllers.make(spec["controller"], spec.get("net"), model_dir)
     return _CACHE[key]
