@@ -335,12 +335,15 @@ def tanh_table_rows(which=None) -> np.ndarray:
     derived from those of x > 0 (c0, c2 negated); ``which``: fit only these rows (the others stay 0)."""
     n = TANH_HALF_ROWS
     rows = np.zeros((TANH_ROWS, 4), dtype=np.float32)
+    fitted: dict[int, list] = {}                 # segment i -> its row, fitted once for both signs
     for r in (range(TANH_ROWS) if which is None else which):
         i = abs(r - n)
         if i == 0:
             rows[r] = _tanh_odd_row()
             continue
-        p = _tanh_row(i)
+        if i not in fitted:
+            fitted[i] = _tanh_row(i)
+        p = fitted[i]
         rows[r] = p if r > n else [-p[0], p[1], -p[2], p[3]]
     return rows
 

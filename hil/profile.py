@@ -176,6 +176,31 @@ def read_exec_log(path: Path) -> tuple[list[Block], list[tuple[int, int]]]:
     return blocks, chunks
 
 
+# Functions that run at boot only, never in a lockstep iteration: the STM32F405's clock set-up polls
+# RCC, which QEMU does not model, to its bound (2 x 200,000 polls, about 2.4 M instructions, 95 % of a
+# 5-step trace). They are left out of the log (QEMU -dfilter), which changes nothing of any step.
+BOOT_ONLY = ("tilt_f405_clock_init", "wait_set")
+
+
+def _boot_filter(elf: Path) -> list[str]:
+    """QEMU ``-dfilter`` arguments that log every address except the BOOT_ONLY functions of ``elf``
+    (none: no arguments)."""
+    _require(NM)
+    out = subprocess.run([NM, "-S", "--defined-only", str(elf)], capture_output=True, text=True,
+                         check=True).stdout
+    skip = sorted((int(f[0], 16), int(f[0], 16) + int(f[1], 16)) for f in map(str.split, out.splitlines())
+                  if len(f) == 4 and f[2] in "tT" and f[3] in BOOT_ONLY)
+    if not skip:
+        return []
+    ranges, lo = [], 0
+    for a, b in skip:
+        if a > lo:
+            ranges.append(f"{lo:#x}..{a - 1:#x}")
+        lo = max(lo, b)
+    ranges.append(f"{lo:#x}..0xffffffff")
+    return ["-dfilter", ",".join(ranges)]
+
+
 def traced_flight(elf: Path, log_path: Path, n_steps: int, traj=None, challenges=None, seed: int = 1,
                   machine: str = "mps2-an386", cpu: str = "cortex-m4"):
     """The lockstep flight of ``tiltctl budget`` (maneuver 5 unless ``traj``), n_steps steps, under
@@ -188,7 +213,7 @@ def traced_flight(elf: Path, log_path: Path, n_steps: int, traj=None, challenges
     from hil.transports import QemuTransport
     traj = traj or maneuver(5)
     plant = PlantLink(traj, challenges or Challenges(), seed, 1e-3)
-    extra = ["-d", "in_asm,exec,nochain", "-D", str(log_path)]
+    extra = ["-d", "in_asm,exec,nochain", "-D", str(log_path), *_boot_filter(Path(elf))]
     with QemuTransport(Path(elf), icount=QEMU_ICOUNT, extra=extra, machine=machine, cpu=cpu) as t:
         return run_lockstep(t, traj_dict(traj), 1e-3, n_steps, plant, np.zeros(6, np.float32),
                             np.zeros(6, np.float32), step_timeout=5.0, shutdown=True)

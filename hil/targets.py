@@ -32,8 +32,10 @@ fault_rate > 0 (lockstep only, not for "sil") wraps the link in hil.faults.Fault
 fault_seed): the lockstep frames are damaged in both directions, the host recovers, and the result
 adds `faults_injected` (counts by direction and kind), `recoveries` (resends, discards, bad frames,
 the target's counters) and `faults_match` (the accounting rule of hil/faults.py holds); `bit_exact`
-must stay true. The step timeout is then shortened (`step_timeout`, default 0.1 s host, 0.25 s
-QEMU) and the firmware's failsafe timeout lengthened (5 s, unless timeout_ms is given) so that a
+must stay true. The step timeout is then shortened (`step_timeout`, default 0.1 s on every target:
+a step answers within a millisecond on each link, QEMU's included, so that is a hundred times the
+need; a later answer on a loaded machine is a spurious timeout, which the accounting counts exactly)
+and the firmware's failsafe timeout lengthened (5 s, unless timeout_ms is given) so that a
 recovery never trips the failsafe.
 """
 from __future__ import annotations
@@ -54,6 +56,7 @@ from hil.transports import PtyTransport, QemuSemihostTransport, QemuTransport, S
 
 QEMU_ICOUNT = "shift=7,align=off,sleep=off"
 QEMU_RT_ICOUNT = "shift=7,align=off,sleep=on"
+FAULT_STEP_TIMEOUT_S = 0.1     # the step timeout under fault injection (the module docstring says why)
 TARGETS = ("sil", "host", *BOARDS, "serial")
 
 
@@ -127,7 +130,7 @@ def run_target(target: str, gen_dir: Path, traj: dict, dt: float, n_steps: int, 
         kw = {}
         if fault_rate > 0:
             if step_timeout is None:
-                step_timeout = 0.25 if target in BOARDS else 0.1
+                step_timeout = FAULT_STEP_TIMEOUT_S
             if timeout_ms == 0:
                 timeout_ms = 5000
             kinds = {} if fault_kinds is None else {"kinds": tuple(fault_kinds)}

@@ -271,7 +271,7 @@ def _host_objects(built) -> list:
     return built.objects
 
 
-def _build_selftest(built, out, extra=(), selftest=None):
+def _build_selftest(built, out, extra=(), selftest=None, opt="-O2"):
     """The self-test executable; without ``extra`` flags it links the net's shared objects."""
     main = selftest or built.dir / f"{built.ident}_selftest.c"
     if not extra:
@@ -279,7 +279,7 @@ def _build_selftest(built, out, extra=(), selftest=None):
                                           include_dirs=[Path(main).parent, toolchain.FIRMWARE])
     return toolchain.compile_host_exe([main, built.dir / f"tilt_nn_{built.ident}.c",
                                        toolchain.FIRMWARE / "tilt_math.c"], out,
-                                      include_dirs=[built.dir, toolchain.FIRMWARE], extra_flags=extra)
+                                      include_dirs=[built.dir, toolchain.FIRMWARE], extra_flags=extra, opt=opt)
 
 
 def test_selftest_passes(built, tmp_path):
@@ -289,9 +289,11 @@ def test_selftest_passes(built, tmp_path):
 
 def test_selftest_passes_under_sanitizers(built_g, tmp_path):
     built = built_g
+    # -O0: the sanitizers check every access as written (nothing optimised away), at a fifth of -O2's
+    # compile time on the big generated nets
     exe = _build_selftest(built, tmp_path / "selftest_san",
                           ["-fsanitize=address,undefined", "-fno-sanitize-recover=all",
-                           "-fno-omit-frame-pointer"])
+                           "-fno-omit-frame-pointer"], opt="-O0")
     proc = subprocess.run([str(exe)], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
 

@@ -1,6 +1,6 @@
 """libFuzzer on the firmware (firmware_c/fuzz: fuzz_link.c, the link; fuzz_upload.c, trajectory
 uploads and commands) with the real generated exact controller linked in, under ASan and UBSan,
-10 s each from the committed seed corpora, through the documented command
+RUNS executions each from the committed seed corpora, through the documented command
 (`build_fuzz.py run`, which also replays the corpus through a coverage build).
 
 Zero crashes, zero sanitizer reports, zero invariant breaches (the targets abort on one): the
@@ -20,7 +20,8 @@ import pytest
 
 REPO = Path(__file__).resolve().parent.parent.parent
 FUZZ = REPO / "firmware_c" / "fuzz"
-SECONDS = 5     # a smoke run: the seed corpus gives the coverage, the run finds shallow crashes
+RUNS = 15_000   # a smoke run (a count, not a time: a loaded machine runs as many): the seed corpus
+                # gives the coverage, the run finds shallow crashes
 MARKERS = ("ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "runtime error:", "UndefinedBehaviorSanitizer",
            "deadly signal", "Test unit written", "==ERROR", "timeout after", "out-of-memory")
 
@@ -32,16 +33,16 @@ def test_fuzz_targets_briefly_no_crash_and_coverage(tmp_path):
                         pytrace=False)
     for target, seeds in (("link", FUZZ / "corpus"), ("upload", FUZZ / "corpus_upload")):
         assert len(list(seeds.iterdir())) >= 3, f"{target} seed corpus missing: run firmware_c/fuzz/make_corpus.py"
-    proc = subprocess.run([sys.executable, str(FUZZ / "build_fuzz.py"), "run", f"--seconds={SECONDS}",
+    proc = subprocess.run([sys.executable, str(FUZZ / "build_fuzz.py"), "run", f"--runs={RUNS}",
                            f"--corpus={tmp_path / 'corpus'}"], capture_output=True, text=True,
-                          timeout=2 * SECONDS + 600, cwd=REPO)
+                          timeout=600, cwd=REPO)
     assert proc.returncode == 0, f"exit {proc.returncode}:\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}"
     summary = json.loads(proc.stdout.strip().splitlines()[-1])
     for r in summary["targets"]:
         log = Path(r["log"]).read_text(errors="replace")
         found = [m for m in MARKERS if m in log]
         assert r["clean"] and not found and not r["artifacts"], (r["target"], found, log[-4000:])
-        assert r["executions"] > 10000, r
+        assert r["executions"] >= RUNS, r
         print(f"{r['target']}: {r['executions']} executions in {r['wall_s']} s ({r['exec_per_s']}/s), "
               f"corpus {r['corpus_before']} -> {r['corpus_after']}")
     fw = summary["coverage"]["tilt_fw.c"]

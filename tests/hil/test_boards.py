@@ -146,7 +146,8 @@ def test_m7_image_has_no_double_precision_instruction(exact_gen, lstm_gen):
 # ---- budgets per board ---------------------------------------------------------------------------------
 
 def budget_cli(argv, capsys):
-    code = cli.main(["budget", "--duration", "0.2", "--maneuver", "1", "--json", *argv])
+    # 10 traced steps price the cycle row as 200 would (the rest at their exact counts x the highest CPI)
+    code = cli.main(["budget", "--duration", "0.2", "--maneuver", "1", "--profile-steps", "10", "--json", *argv])
     out = capsys.readouterr().out.strip().splitlines()
     return code, (json.loads(out[-1]) if out else None)
 
