@@ -8,6 +8,9 @@ import pytest
 from tiltctl.app import evaluate
 from tiltctl.app.cli import main as cli_main
 from tiltctl.vehicle import trajectory
+from tiltctl.vehicle.plant import Challenges
+
+PLANTS = evaluate.PLANTS
 
 
 def test_envelope_draws_within_the_paper_ranges_deterministically():
@@ -71,7 +74,8 @@ class _Falling:
 
 def test_verdict_fails_only_where_the_exact_smc_flies_through(monkeypatch, tmp_path):
     real = evaluate.make_controller
-    monkeypatch.setattr(evaluate, "make_controller", lambda p, g=evaluate.Group(): _Falling() if p == "falls" else real(p, g))
+    monkeypatch.setattr(evaluate, "make_controller",
+                        lambda p, g=evaluate.Group(), **kw: _Falling() if p == "falls" else real(p, g, **kw))
     cfg = evaluate.Config(models=(("falls", "falls"),), n=3, duration=1.3, plants=("nominal",), batch=2)
     out = evaluate.evaluate(cfg, progress=False)
     smc, bad = (out["results"]["nominal"][k]["summary"] for k in ("smc", "falls"))
@@ -123,7 +127,8 @@ def test_groups_fly_side_by_side_each_under_its_law(monkeypatch):
     assert evaluate.make_controller(None, evaluate.Group("old", slew_dps=0.0)).slew_dps == 0
     assert evaluate.make_controller(None, evaluate.Group("new")).slew_dps == evaluate.smc.SLEW_DPS
     real = evaluate.make_controller
-    monkeypatch.setattr(evaluate, "make_controller", lambda p, g=evaluate.Group(): _Falling() if p == "falls" else real(p, g))
+    monkeypatch.setattr(evaluate, "make_controller",
+                        lambda p, g=evaluate.Group(), **kw: _Falling() if p == "falls" else real(p, g, **kw))
     old = evaluate.Group("old", (("falls", "falls"),), slew_dps=0.0, judged=False)
     new = evaluate.Group("new")
     out = evaluate.evaluate(evaluate.Config(groups=(old, new), n=2, duration=1.3, plants=("nominal",)), progress=False)
@@ -147,6 +152,22 @@ def test_groups_fly_side_by_side_each_under_its_law(monkeypatch):
         evaluate.Config(models=(("m", "m"),), groups=(new,))
 
 
+def test_a_matched_group_tells_each_plant_its_own_servo():
+    """slew_dps "matched": on the plant without challenges (ideal servo) the group's law is the paper's,
+    on the challenged plant it plans with that plant's servo rate: the same flights, the same figures
+    as a group fixed at each rate, while a fixed group flies one law on both."""
+    ch = Challenges.parse(None, all_on=True)
+    matched = evaluate.Group("told", slew_dps=evaluate.smc.SLEW_MATCHED)
+    assert evaluate.make_controller(None, matched).slew_dps == 0
+    assert evaluate.make_controller(None, matched, challenges=ch).slew_dps == ch.servo_dps > 0
+    groups = (matched, evaluate.Group("paper", slew_dps=0.0), evaluate.Group("servo", slew_dps=ch.servo_dps))
+    out = evaluate.evaluate(evaluate.Config(groups=groups, n=1, duration=1.3), progress=False)
+    tt = {plant: {k: b["summary"]["median_tt_mae"] for k, b in out["results"][plant].items()} for plant in PLANTS}
+    assert tt["nominal"]["told: smc"] == tt["nominal"]["paper: smc"] != tt["nominal"]["servo: smc"]
+    assert tt["challenged"]["told: smc"] == tt["challenged"]["servo: smc"] != tt["challenged"]["paper: smc"]
+    assert out["groups"]["told"]["slew_dps"] == "matched"
+
+
 def test_controllers_file_is_checked_field_by_field(tmp_path, capsys):
     from tiltctl.learning import modeldir
     sys_path_codegen()
@@ -160,14 +181,17 @@ def test_controllers_file_is_checked_field_by_field(tmp_path, capsys):
         return evaluate.load_groups(f)
 
     groups = load({"groups": [{"name": "old", "models": {"M": "models/m"}, "slew_dps": 0, "judged": False},
-                              {"name": "new", "models": {"M": str(tmp_path / "models" / "m")}}]})
-    assert [g.name for g in groups] == ["old", "new"] and groups[0].models == (("M", tmp_path / "models" / "m"),)
+                              {"name": "new", "models": {"M": str(tmp_path / "models" / "m")}},
+                              {"name": "told", "slew_dps": "matched"}]})
+    assert [g.name for g in groups] == ["old", "new", "told"] and groups[0].models == (("M", tmp_path / "models" / "m"),)
     assert groups[0].slew() == 0 and not groups[0].judged and groups[1].judged and groups[1].slew() > 0
+    assert groups[2].slew_dps == "matched" and groups[2].slew(Challenges.parse(None, all_on=True)) > 0
     for doc, msg in (("{ nope", "not JSON"), ({"groups": []}, "expected {\"groups\""),
                      ({"groups": [{"name": "a", "wobble": 1}]}, "unknown field(s) ['wobble']"),
                      ({"groups": [{"models": {}}]}, "field 'name'"),
                      ({"groups": [{"name": "a", "models": {"M": "models/none"}}]}, "no such model directory"),
                      ({"groups": [{"name": "a", "slew_dps": -1}]}, "field 'slew_dps'"),
+                     ({"groups": [{"name": "a", "slew_dps": "fast"}]}, 'or "matched"'),
                      ({"groups": [{"name": "a", "judged": "yes"}]}, "field 'judged'"),
                      ({"groups": [{"name": "a", "gains": "none.json"}]}, "field 'gains'"),
                      ({"groups": [{"name": "a"}, {"name": "a"}]}, "a name of its own")):

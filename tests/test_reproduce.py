@@ -136,6 +136,15 @@ def test_the_issue_12_sections_and_the_schedule(quick_run):
     assert any(n.startswith(f"{m}: no divergence at any servo rate") for m in ROBUST_MATCHED for n in names)
     for g in (c["grid"] for c in rob.values()):
         assert [c["runs"] for c in g["cells"]] == [1] * 4 and g["paper_cells"] == [0]
+    # issue 26 part 3: beside the paper's law and the default, the law told each plant's servo, whose
+    # exact SMC flies the paper's law's flights on the nominal plant and the default's on the challenged
+    from tiltctl.app.reproduce_beyond import MATCHED, NEW, OLD
+    env = results["envelope"]
+    assert env["groups"][MATCHED]["slew_dps"] == "matched"
+    exact = {(r["group"], r["plant"]): r["median_tt_mae"] for r in env["table"] if r["controller"] == "smc"}
+    assert exact[MATCHED, "nominal"] == exact[OLD, "nominal"] != exact[NEW, "nominal"]
+    assert exact[MATCHED, "challenged"] == exact[NEW, "challenged"]
+    assert "**The law told its servo**" in (out / "report.md").read_text()
     pts = results["samples"]["points"]
     assert [p["data_set"]["flights"] for p in pts] == sample_flights(True) == [3, 10]
     assert all(set(p["models"]) == {"MLP PDP", "LSTM PDP"} for p in pts)

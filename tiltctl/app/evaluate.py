@@ -13,7 +13,9 @@ checks; None for the exact SMC, which has none, and for a model directory that r
 Controllers fly in groups (``Group``): a group is a law (the SMC's gains and its allocation:
 ``slew_dps`` 0 is the paper's, None the default slew-aware one) with the exact SMC and PDP models
 under it, so "the old defaults" (paper data, raw psi inputs, the paper's law) and "the new" fly the
-same trajectories side by side; a PDP's ratio is to its own group's exact SMC. A plain run is one
+same trajectories side by side; a PDP's ratio is to its own group's exact SMC. ``slew_dps`` "matched"
+tells each plant's flights the plant's own servo (smc.SLEW_MATCHED: the paper's law on the ideal servo
+of the plant without challenges, the challenged servo's rate on the challenged plant). A plain run is one
 unnamed group with the default law. ``load_groups`` reads them from a controllers file.
 
 Verdict (exit status 1): a learned controller of a judged group diverged on a flight its group's
@@ -48,16 +50,21 @@ class ControllersFileError(ValueError):
 class Group:
     """The exact SMC and ``models`` ((name, PDP model directory) each) under one law: ``gains`` (a
     checked gains file; None: the default gains) and ``slew_dps`` (None: the gains file's, else the
-    default; 0: the paper's allocation). ``judged``: part of the verdict."""
+    default; 0: the paper's allocation; smc.SLEW_MATCHED: each plant's own servo rate). ``judged``:
+    part of the verdict."""
     name: str = ""
     models: tuple[tuple[str, Path], ...] = ()
-    slew_dps: float | None = None
+    slew_dps: float | str | None = None
     gains: GainsFile | None = None
     judged: bool = True
     identified: tuple = ()        # (name, VehicleParams): the exact SMC told these parameters (tiltctl identify)
     allocation: str | None = None  # the slew-aware allocation (None: the gains file's, else smc.ALLOCATION)
 
-    def slew(self) -> float:
+    def slew(self, challenges: Challenges | None = None) -> float:
+        """The servo rate the law plans with on the plant of ``challenges`` (a matched law: that plant's
+        servo, the ideal one when not given)."""
+        if self.slew_dps == smc.SLEW_MATCHED:
+            return challenges.servo_dps if challenges is not None else 0.0
         if self.slew_dps is not None:
             return float(self.slew_dps)
         return self.gains.slew() if self.gains is not None else smc.SLEW_DPS
@@ -72,7 +79,8 @@ class Group:
         return f"{self.name}: {controller}" if self.name else controller
 
     def law(self) -> dict:
-        law = {"slew_dps": self.slew(), "gains": self.gains.record() if self.gains else None, "judged": self.judged}
+        slew = self.slew_dps if self.slew_dps == smc.SLEW_MATCHED else self.slew()
+        law = {"slew_dps": slew, "gains": self.gains.record() if self.gains else None, "judged": self.judged}
         if self.allocation is not None or (self.gains is not None and self.gains.allocation is not None):
             law["allocation"] = self.alloc()      # named when chosen (the default's records are as before)
         return law
@@ -122,9 +130,11 @@ class Config:
         return self.vehicles or (NOMINAL_VEHICLE,)
 
 
-def make_controller(model_dir: Path | None, group: Group = Group(), model_params=None):
-    """The exact SMC (None) or the neural SMC of a PDP model directory, under the group's law;
-    ``model_params``: the exact SMC's own model (the oracle's: the vehicle's true parameters)."""
+def make_controller(model_dir: Path | None, group: Group = Group(), model_params=None,
+                    challenges: Challenges | None = None):
+    """The exact SMC (None) or the neural SMC of a PDP model directory, under the group's law on the
+    plant of ``challenges``; ``model_params``: the exact SMC's own model (the oracle's: the vehicle's
+    true parameters)."""
     from tiltctl.app import controllers
     if model_dir is not None and not Path(model_dir).is_dir():
         raise FileNotFoundError(f"--model {model_dir}: no such model directory (train one with `tiltctl train pdp`)")
@@ -133,13 +143,13 @@ def make_controller(model_dir: Path | None, group: Group = Group(), model_params
     params = model_params if model_params is not None else (gf.params() if gf else NOMINAL)
     if model_params is not None and gf is not None:        # the gains file's w_max, the vehicle's physics
         params = model_params.replace(w_max=gf.params().w_max)
-    return controllers.SMC(source=source, gains=gf.gains if gf else None, params=params, slew_dps=group.slew(),
-                           allocation=group.alloc())
+    return controllers.SMC(source=source, gains=gf.gains if gf else None, params=params,
+                           slew_dps=group.slew(challenges), allocation=group.alloc())
 
 
 def load_groups(path) -> tuple[Group, ...]:
     """The groups of a controllers file (README, "Comparing defaults"): {"groups": [{"name": ...,
-    "models": {NAME: DIR}, "slew_dps": deg/s, "gains": FILE, "judged": true|false}, ...]}; relative
+    "models": {NAME: DIR}, "slew_dps": deg/s or "matched", "gains": FILE, "judged": true|false}, ...]}; relative
     paths are taken from the file's folder. Every problem is named by its field."""
     from tiltctl.common.fileio import read_json
     from tiltctl.control import gains_file
@@ -174,8 +184,9 @@ def load_groups(path) -> tuple[Group, ...]:
                                            "(train one with `tiltctl train pdp`)")
             dirs.append((k, d))
         slew = g.get("slew_dps")
-        if slew is not None and gains_file.slew_problem(slew):
-            raise ControllersFileError(f"{at}: {gains_file.slew_problem(slew)}")
+        if slew is not None and slew != smc.SLEW_MATCHED and gains_file.slew_problem(slew):
+            raise ControllersFileError(f"{at}: {gains_file.slew_problem(slew)} or \"{smc.SLEW_MATCHED}\" "
+                                       "(each plant's own servo)")
         alloc = g.get("allocation")
         if alloc is not None and gains_file.allocation_problem(alloc):
             raise ControllersFileError(f"{at}: {gains_file.allocation_problem(alloc)}")
@@ -189,7 +200,8 @@ def load_groups(path) -> tuple[Group, ...]:
         judged = g.get("judged", True)
         if not isinstance(judged, bool):
             raise ControllersFileError(f"{at}: field 'judged': expected true or false, found {judged!r}")
-        out.append(Group(name.strip(), tuple(dirs), None if slew is None else float(slew), gf, judged, allocation=alloc))
+        slew = slew if slew in (None, smc.SLEW_MATCHED) else float(slew)
+        out.append(Group(name.strip(), tuple(dirs), slew, gf, judged, allocation=alloc))
     try:
         Config(groups=tuple(out))
     except ValueError as e:
@@ -272,17 +284,17 @@ class _Batch:
 _CONTROLLERS: dict = {}      # per evaluate call (a pool's workers: per process): a controller built once for its batches
 
 
-def _controller(model_dir, group: Group, model_params):
+def _controller(model_dir, group: Group, model_params, challenges: Challenges | None = None):
     import pickle
-    key = pickle.dumps((None if model_dir is None else str(model_dir), group, model_params))
+    slew = group.slew(challenges)           # a matched law differs from plant to plant
+    key = pickle.dumps((None if model_dir is None else str(model_dir), group, model_params, slew))
     if key not in _CONTROLLERS:
-        _CONTROLLERS[key] = (make_controller(model_dir, group) if model_params is None else
-                             make_controller(model_dir, group, model_params=model_params))
+        _CONTROLLERS[key] = make_controller(model_dir, group, model_params=model_params, challenges=challenges)
     return _CONTROLLERS[key]
 
 
 def _fly_batch(t: _Batch):
-    ctrl = _controller(t.model_dir, t.group, t.model_params)
+    ctrl = _controller(t.model_dir, t.group, t.model_params, t.challenges)
     boxed = getattr(getattr(ctrl, "source", None), "envelope", None) is not None
     res, wall = sim.simulate(ctrl, list(t.trajectories), list(t.seeds), t.duration, t.challenges, log_every=10 ** 9)
     rows = [{"flight": t.first + k, "seed": r.seed, "tt_mae": r.tt_mae, "diverged": r.diverged,

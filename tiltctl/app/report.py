@@ -217,6 +217,7 @@ def render_learned_plant(d: dict) -> tuple[str, str]:
 
 
 ALT_GROUP = "clip law"      # reproduce_beyond.ALT
+MATCHED_GROUP = "told its servo"     # reproduce_beyond.MATCHED
 _ALLOCATION_NAMES = {"clip": "issue 12's: each rotor's force clipped to its reachable tilt",
                      "ls": "issue 26's: the four rotor forces fitted to the wrench along the reachable tilts"}
 
@@ -225,6 +226,8 @@ def render_envelope(d: dict) -> tuple[str, str]:
     from tiltctl.app.evaluate import format_side_by_side, format_table
     tr, old = d["train"], d.get("train_old", {})
     laws = "; ".join(f"{name}: " + ("the paper's allocation (slew_dps 0)" if g["slew_dps"] == 0 else
+                                     "each plant's own servo (slew_dps matched: 0 on the nominal plant, "
+                                     "150 deg/s on the challenged one)" if g["slew_dps"] == "matched" else
                                      f"the slew-aware allocation ({g['slew_dps']:g} deg/s"
                                      + (f", {_ALLOCATION_NAMES.get(g['allocation'], g['allocation'])})"
                                         if g.get("allocation") else ")"))
@@ -251,10 +254,27 @@ def render_envelope(d: dict) -> tuple[str, str]:
           + (f"\n\n**Last round's law** (group `{ALT_GROUP}`): the exact SMC and the envelope PDPs under issue 12's "
              "\"clip\" allocation, beside the paper's law (the old defaults' exact SMC) and issue 26's \"ls\" (the new "
              "defaults'); the side-by-side table's columns." if ALT_GROUP in d.get("groups", {}) else "")
+          + (_matched_md(d) if MATCHED_GROUP in d.get("groups", {}) else "")
           + "\n\nA learned controller of the new defaults that diverges where the exact SMC flies through: "
           + ("; ".join(d["verdict"]["failed"]) or "none") + "."
           + (_servo_match_md(d["servo_match"]) if "servo_match" in d else ""))
     return "Beyond the paper's trajectories", md
+
+
+def _matched_md(d: dict) -> str:
+    """The law told its servo against the paper's law and the default on the same flights (issue 26
+    part 3): median TT-MAE and divergences of each exact SMC, per plant."""
+    from tiltctl.app.evaluate import EXACT
+    from tiltctl.app.reproduce_beyond import NEW, OLD
+    cell = {(r["group"], r["plant"]): r for r in d["table"] if r["controller"] == EXACT}
+    plants = [p for p in ("nominal", "challenged") if (MATCHED_GROUP, p) in cell]
+    laws = [(OLD, "paper's law (slew 0)"), (NEW, "default (ls, 150 deg/s)"), (MATCHED_GROUP, "told its servo")]
+    rows = [[label] + [f"{cell[g, p]['median_tt_mae']:.4f} ({cell[g, p]['diverged']} / {cell[g, p]['n']} diverged)"
+                       if (g, p) in cell else "-" for p in plants] for g, label in laws]
+    return ("\n\n**The law told its servo** (group `told its servo`, `\"slew_dps\": \"matched\"`): the exact SMC's "
+            "median TT-MAE on the same flights under each law; told its servo, it flies the paper's law where "
+            "the servo is ideal and plans for the 150 deg/s servo where the plant has one.\n\n"
+            + table(["exact SMC's law", *plants], rows))
 
 
 def _servo_match_md(sm: dict) -> str:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from tiltctl.app import plots
 from tiltctl.app.reproduce_context import Context, check
-from tiltctl.control.smc import SMC
+from tiltctl.control.smc import SLEW_MATCHED, SMC
 
 # The groups of the envelope evaluation (tiltctl evaluate --controllers): the new defaults (the
 # envelope data design, psi through sin and cos, the slew-aware allocation) and, beside them, the old
@@ -17,6 +17,9 @@ NEW, OLD = "new defaults", "old defaults"
 # paper's law.
 ALT_ALLOCATION = "clip"
 ALT = f"{ALT_ALLOCATION} law"
+# The default law told each plant's own servo (evaluate's slew_dps "matched"): the paper's law on the
+# nominal plant's ideal servo, 150 deg/s on the challenged plant's (issue 26: the price only where paid).
+MATCHED = "told its servo"
 ENV_MODELS = {"MLP PDP, envelope data": "pdp-mlp-envelope", "LSTM PDP, envelope data": "pdp-lstm-envelope"}
 OTHER_MODELS = {"MLP PDP, paper data": "pdp-mlp", "LSTM PDP, paper data": "pdp-lstm",
                 "LSTM PDP, flight logs": "pdp-lstm-logs"}
@@ -56,19 +59,23 @@ def _eval_config(ctx: Context, models: dict, n: int | None = None, duration: flo
     dirs = tuple((name, ctx.out / "models" / d) for name, d in models.items())
     groups = (() if group is None else
               (evaluate.Group(group, dirs, slew_dps=0.0, judged=False) if group == OLD else
-               evaluate.Group(group, dirs, allocation=ALT_ALLOCATION) if group == ALT else evaluate.Group(group, dirs),))
+               evaluate.Group(group, dirs, allocation=ALT_ALLOCATION) if group == ALT else
+               evaluate.Group(group, dirs, slew_dps=SLEW_MATCHED) if group == MATCHED else evaluate.Group(group, dirs),))
     return evaluate.Config(models=() if groups else dirs, groups=groups,
                            n=n or (4 if ctx.quick else 12), duration=duration or (2.0 if ctx.quick else 20.0))
 
 
 def part_envelope_eval(ctx: Context, which: str) -> dict:
     """Some models (and the exact SMC) of one group on the random envelope trajectories (tiltctl
-    evaluate): the envelope PDPs, the others of this run (new defaults), the old defaults, or the
-    envelope PDPs under the other slew-aware allocation (ALT_ALLOCATION)."""
+    evaluate): the envelope PDPs, the others of this run (new defaults), the old defaults, the
+    envelope PDPs under the other slew-aware allocation (ALT_ALLOCATION), or under the default law told
+    each plant's servo (MATCHED)."""
     from tiltctl.app import evaluate
-    models = {"envelope": ENV_MODELS, "others": OTHER_MODELS, "old": OLD_MODELS, "alt": ENV_MODELS}[which]
-    models = {k: v for k, v in models.items() if which in ("envelope", "alt") or (ctx.out / "models" / v).is_dir()}
-    group = {"old": OLD, "alt": ALT}.get(which, NEW)
+    models = {"envelope": ENV_MODELS, "others": OTHER_MODELS, "old": OLD_MODELS, "alt": ENV_MODELS,
+              "matched": ENV_MODELS}[which]
+    models = {k: v for k, v in models.items()
+              if which in ("envelope", "alt", "matched") or (ctx.out / "models" / v).is_dir()}
+    group = {"old": OLD, "alt": ALT, "matched": MATCHED}.get(which, NEW)
     ev = evaluate.evaluate(_eval_config(ctx, models, group=group), progress=False)
     return {k: ev[k] for k in ("n", "duration_s", "results", "verdict", "groups")}
 
@@ -91,8 +98,7 @@ def merge_envelope(ctx: Context, parts: dict) -> dict:
             "train": {a: parts[f"train-{a}"] for a in ("mlp", "lstm")},
             "train_old": {a: parts[f"train-{a}-old"] for a in ("mlp", "lstm")}}
     evs = [parts["eval-old"], parts["eval-envelope"], parts["eval-others"]]     # the old defaults first (left)
-    if "eval-alt" in parts:                                                      # the other law (right)
-        evs.append(parts["eval-alt"])
+    evs += [parts[k] for k in ("eval-alt", "eval-matched") if k in parts]       # the other laws (right)
     data["groups"] = {name: g for ev in evs for name, g in ev["groups"].items()}
     results = {plant: {} for plant in evs[0]["results"]}
     for ev in evs:
@@ -106,7 +112,7 @@ def merge_envelope(ctx: Context, parts: dict) -> dict:
                  "verdict": {"holds": not failed, "failed": failed}})
     env = list(ENV_MODELS)
     bad = [f"{r['group']}: {r['controller']} ({r['plant']}): {r['diverged']}" for r in data["table"]
-           if r["group"] in (NEW, ALT) and r["controller"] in env + [evaluate.EXACT] and r["diverged"]]
+           if r["group"] in (NEW, ALT, MATCHED) and r["controller"] in env + [evaluate.EXACT] and r["diverged"]]
     data["checks"] = [check(f"exact SMC and envelope-trained PDPs: no divergence on {data['n']} random envelope "
                             "trajectories, nominal and challenged", not bad, ", ".join(bad) or "none diverged",
                             applies=not ctx.quick)]
@@ -150,7 +156,7 @@ def part_robustness(ctx: Context, name: str) -> dict:
     from tiltctl.app.sweep.executors import InlineExecutor
     model = {**ROBUST_CONTROLLERS, **ROBUST_ALT, **ROBUST_PAPER, **ROBUST_MATCHED}[name]
     law = ALT_ALLOCATION if name in ROBUST_ALT else "paper" if name in ROBUST_PAPER else None
-    slew = "matched" if name in ROBUST_MATCHED else None
+    slew = SLEW_MATCHED if name in ROBUST_MATCHED else None
     cfg = sweep.Config(level="mil", controller="smc" if model is None else "neural-smc",
                        model=None if model is None else str(ctx.out / "models" / model),
                        duration=2.0 if ctx.quick else 10.0, grid=robustness_grid(ctx.quick), allocation=law, slew=slew)
@@ -259,8 +265,8 @@ def stages(quick: bool) -> list:
         Part("eval-others", part_envelope_eval, {"which": "others"}, after=("train_pdp", "flight_logs.tlog"), est=90),
         *(Part(f"train-{a}-old", part_envelope_train, {"arch": a, "data": "data", "model": f"pdp-{a}-paper-inputs",
                                                        "inputs": "paper"}, after=("data",), est=40) for a in ("mlp", "lstm")),
-        Part("eval-alt", part_envelope_eval, {"which": "alt"},
-             after=("envelope.train-mlp", "envelope.train-lstm"), est=60),
+        *(Part(f"eval-{w}", part_envelope_eval, {"which": w},
+               after=("envelope.train-mlp", "envelope.train-lstm"), est=60) for w in ("alt", "matched")),
         Part("servo-match", part_servo_match, est=30),
         Part("eval-old", part_envelope_eval, {"which": "old"},
              after=("envelope.train-mlp-old", "envelope.train-lstm-old", "flight_logs.tlog"), est=60),

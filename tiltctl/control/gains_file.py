@@ -1,7 +1,7 @@
 """Gains files: the SMC's gains as a small JSON file, to retune a trained controller without retraining.
 
     {"lambda": [1.5, 1.5, 1.3, 22, 22, 10],     per axis X, Y, Z, phi, theta, psi
-     "K":      [2.2, 2.2, 5, 170, 170, 45],
+     "K":      [2.2, 2.2, 8, 170, 170, 45],
      "sigma":  [50, 50, 30, 3, 3, 2],
      "w_max":  1200,                            optional: the rotor-speed limit of the law (rad/s)
      "slew_dps": 150,                           optional: the servo slew rate the allocation knows (deg/s;

@@ -63,6 +63,9 @@ PIVOT_MIN = 1e-6    # on the unit-diagonal Gram matrix; ~1/cond^2 of the row-sca
 # seeds and 0/100 challenged random envelope trajectories diverge, against 20/100 with the paper's law
 # (0 here).  A faster servo (600 deg/s) is flown correctly too: the limit is then never reached.
 SLEW_DPS = 150.0
+# "Told its servo": a law whose slew_dps is the plant's own servo rate (Challenges.servo_dps: 0, the
+# paper's law, on an ideal servo), the value `sweep --slew` and a controllers file's group take for it.
+SLEW_MATCHED = "matched"
 # The slew-aware allocations (module docstring); ALLOCATION is the default with slew_dps > 0.  "ls"
 # against "clip" on 100 random envelope trajectories of 30 s (`tiltctl evaluate --n 100 --duration 30`
 # with each allocation): median TT-MAE nominal 0.0047 against 0.0073, challenged 0.0107 against 0.0117,
@@ -109,11 +112,21 @@ class Gains:
     """Per-axis gains for (X, Y, Z, phi, theta, psi).
 
     Defaults: the tuning of MODEL.md section 12, checked here over maneuvers 1-5 and challenge
-    seeds 1-20 (README, "Tuning").  lambda sets the sliding-surface bandwidth (1/s), K the reaching
-    acceleration (m/s^2, rad/s^2), sigma the tanh slope (boundary layer width 1/sigma)."""
+    seeds 1-20 (README, "Tuning"), with K_z 8 in place of its 5 (issue 26).  lambda sets the
+    sliding-surface bandwidth (1/s), K the reaching acceleration (m/s^2, rad/s^2), sigma the tanh slope
+    (boundary layer width 1/sigma).
+
+    Why K_z 8: at twice the paper's parameter errors (kf -20 %, m +10 %) the thrust falls 27 % short of
+    what the nominal model expects, about 2.7 m/s^2 at hover before the motor bias and the maneuver's own
+    vertical acceleration, and K_z 5 could not hold it: on the grid's maneuver-5 flights (10 s, all
+    challenges, servo 150 deg/s, seeds 1-2) one flight sank 0.9 m, median TT-MAE 0.171 against 0.015 at
+    model error 0 (11.5x). With K_z 8: 0.027 (1.9x), and up to the paper's wind at most 1.9x; on 100
+    envelope trajectories (30 s) the median TT-MAE moved from 0.0047 to 0.0045 nominal and from 0.0107
+    to 0.0097 challenged, none diverging; on the test maneuver (100 s) the paper's law 0.00086 -> 0.00083
+    nominal, the default law 0.00900 -> 0.00737 challenged (seed 1)."""
 
     lam: tuple[float, ...] = (1.5, 1.5, 1.3, 22.0, 22.0, 10.0)
-    K: tuple[float, ...] = (2.2, 2.2, 5.0, 170.0, 170.0, 45.0)
+    K: tuple[float, ...] = (2.2, 2.2, 8.0, 170.0, 170.0, 45.0)
     sigma: tuple[float, ...] = (50.0, 50.0, 30.0, 3.0, 3.0, 2.0)
 
     def __post_init__(self):

@@ -32,7 +32,8 @@ def _parse_challenges(text: str | None) -> tuple:
 
 
 def _parse_slew(text: str | None):
-    if text is None or text == "matched":
+    from tiltctl.control.smc import SLEW_MATCHED
+    if text is None or text == SLEW_MATCHED:
         return text
     try:
         return float(text)

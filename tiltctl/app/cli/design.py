@@ -264,7 +264,8 @@ def cmd_evaluate(args) -> dict:
     if not args.json:
         print(f"{args.n} random envelope trajectories, {args.duration:g} s each (draw seed {args.draw_seed})")
         for g in groups:
-            law = ("the paper's allocation" if g.slew() == 0 else
+            law = (f"each plant's own servo ({g.alloc()}; the paper's allocation on an ideal servo)"
+                   if g.slew_dps == evaluate.smc.SLEW_MATCHED else "the paper's allocation" if g.slew() == 0 else
                    f"slew-aware allocation at {g.slew():g} deg/s ({g.alloc()})")
             print(f"  {g.name or 'controllers'}: {law}, {'the gains of ' + g.gains.path if g.gains else 'default gains'}"
                   f"{'' if g.judged else '; reported, not judged'}")

@@ -153,7 +153,8 @@ def validate(cfg: Config) -> None:
         if cfg.level != "mil" or cfg.controller == "direct":
             raise ValueError("allocation: the SMC's allocation at --level mil (smc or neural-smc)")
     if cfg.slew is not None:
-        if cfg.slew != "matched" and not (isinstance(cfg.slew, (int, float)) and math.isfinite(cfg.slew)
+        from tiltctl.control.smc import SLEW_MATCHED
+        if cfg.slew != SLEW_MATCHED and not (isinstance(cfg.slew, (int, float)) and math.isfinite(cfg.slew)
                                           and cfg.slew >= 0):
             raise ValueError(f"--slew: expected the law's servo rate in deg/s (a number >= 0; 0 the paper's law) "
                              f"or matched, found {cfg.slew!r}")
@@ -215,7 +216,7 @@ def base_spec(cfg: Config) -> dict:
     if cfg.allocation is not None:
         spec["allocation"] = cfg.allocation
     if cfg.slew is not None:
-        spec["slew"] = cfg.slew if cfg.slew == "matched" else float(cfg.slew)
+        spec["slew"] = cfg.slew if isinstance(cfg.slew, str) else float(cfg.slew)     # SLEW_MATCHED (validated)
     spec["label"] = cfg.controller if cfg.controller == "smc" else f"{cfg.controller}-{cfg.net or 'lstm'}"
     if cfg.controller != "smc":
         spec["model_files"] = _model_files(cfg)

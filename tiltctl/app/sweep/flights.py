@@ -75,7 +75,8 @@ def _controller(spec: dict, slew: float | None = None):
     """The MIL controller of the spec (cached per process); ``slew``: the servo rate its law plans with
     (deg/s; None: the spec's, else the default)."""
     from tiltctl.app import controllers
-    if slew is None and spec.get("slew") not in (None, "matched"):
+    from tiltctl.control.smc import SLEW_MATCHED
+    if slew is None and spec.get("slew") not in (None, SLEW_MATCHED):
         slew = spec["slew"]
     allocation = spec.get("allocation")
     if allocation == "paper":           # the paper's law: no slew plan (config.validate: no --slew with it)
@@ -169,7 +170,8 @@ def _law_groups(spec: dict, ch, servo, n: int) -> list[tuple]:
     """The batch's flights by the servo rate their law plans with: [(slew or None, [indices])]. One
     group (the spec's law) unless spec["slew"] is "matched": then each flight's law is told its own
     servo (its row of ``servo``, else the plant's servo challenge rate, else the ideal servo: 0)."""
-    if spec.get("slew") != "matched":
+    from tiltctl.control.smc import SLEW_MATCHED
+    if spec.get("slew") != SLEW_MATCHED:
         return [(None, list(range(n)))]
     own = ch.servo_dps
     rates = [own if servo is None or servo[i] is None else float(servo[i]) for i in range(n)]
