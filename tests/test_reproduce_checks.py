@@ -60,3 +60,36 @@ def test_the_law_told_its_servo_fails_on_a_divergence_in_its_region(tmp_path):
     assert [c["ok"] for c in verdict({3})] == [True]                  # wind 0.2: beyond the paper's
     (bad,) = verdict({1})                                             # wind 0, 600 deg/s
     assert bad["ok"] is False and bad["detail"] == "wind 0, 600 deg/s, model error 1: 1 of 1"
+
+
+def test_model_error_2_within_its_factor_of_model_error_0_up_to_the_papers_wind(tmp_path):
+    """reproduce's robustness check of issue 26 part 4: per wind (up to the paper's) and servo rate where
+    model error 0 flies, model error 2's median TT-MAE within MODEL_ERROR_2_RATIO_MAX of model error 0's,
+    and no divergence there; beyond the paper's wind it is data."""
+    from tiltctl.app import reproduce_beyond as rb
+    from tiltctl.app.reproduce_context import Context
+    from tiltctl.app.sweep import parse_grid
+    from tiltctl.app.sweep.grid import summarise_grid
+
+    grid = parse_grid("wind=0,0.2,servo-rate=150,model-error=0,2")
+    cells = [(w, 150.0, m) for w in (0.0, 0.2) for m in (0.0, 2.0)]
+
+    def part(tt2_at_wind0, diverged=()):       # two seeds a cell; ``diverged``: (cell, seed) pairs
+        rows = [{"cell": c, "seed": s, "tt_mae": (tt2_at_wind0 if (w, m) == (0.0, 2.0) else 1.0 if m else 0.01),
+                 "diverged": (c, s) in diverged, "wind_frac": w, "servo_rate_dps": v, "model_error": m}
+                for c, (w, v, m) in enumerate(cells) for s in (1, 2)]
+        return {"grid": summarise_grid(rows, grid), "runs": len(rows), "diverged": len(diverged),
+                "wall_s": 0.0, "results_file": "x.parquet", "duration_s": 2.0}
+
+    def verdict(*a):
+        ctx = Context(tmp_path, quick=False, progress=False)
+        checks = rb.merge_robustness(ctx, {name: part(*a) for name in rb.ROBUST_CONTROLLERS})["checks"]
+        return [c for c in checks if "model error 2 within" in c["name"]]
+
+    ok = verdict(0.03)                         # 3.0x at wind 0; wind 0.2 at 100x: beyond the paper's wind
+    assert [c["ok"] for c in ok] == [True] * len(rb.ROBUST_CONTROLLERS) and ok[0]["detail"] == "at most 3.0x"
+    bad = verdict(0.031)
+    assert not any(c["ok"] for c in bad) and bad[0]["detail"] == "wind 0, 150 deg/s: 3.1x"
+    (first, *_) = verdict(0.02, ((1, 2),))     # one flight of model error 2 diverged at wind 0
+    assert first["ok"] is False and first["detail"] == "wind 0, 150 deg/s: 1 of 2 diverged"
+    assert all(c["ok"] for c in verdict(0.02, ((0, 2),)))     # model error 0's cell diverged: not compared

@@ -137,6 +137,23 @@ ROBUST_PAPER = {"exact SMC, paper's law": None}
 ROBUST_MATCHED = {"exact SMC, told its servo": None}
 # Issue 26 part 4's region: up to the paper's wind (10 % of the weight) and model error 1, every servo rate.
 MATCHED_REGION = {"wind_frac": 0.10, "model_error": 1.0}
+# Issue 26 part 4: twice the paper's parameter errors tracked within this factor of none (median TT-MAE of
+# the same wind and servo cell), at every wind up to the paper's, by the default law's controllers.
+MODEL_ERROR_2_RATIO_MAX = 3.0
+
+
+def model_error_ratios(grid: dict) -> list[dict]:
+    """Per (wind, servo rate) of a grid with model errors 0 and 2 where no flight of model error 0's cell
+    diverged: the ratio of model error 2's median TT-MAE to it, and model error 2's divergences."""
+    cells = {(c["wind_frac"], c["servo_rate_dps"], c["model_error"]): c for c in grid["cells"]}
+    out = []
+    for (w, v, m), c0 in cells.items():
+        c2 = cells.get((w, v, 2.0))
+        if m != 0.0 or c2 is None or c0["diverged"] or not c0["tt_mae_median"]:
+            continue
+        out.append({"wind_frac": w, "servo_rate_dps": v, "diverged": c2["diverged"], "runs": c2["runs"],
+                    "ratio": None if c2["tt_mae_median"] is None else c2["tt_mae_median"] / c0["tt_mae_median"]})
+    return out
 
 
 def robustness_grid(quick: bool):
@@ -185,6 +202,16 @@ def merge_robustness(ctx: Context, parts: dict) -> dict:
                if c["diverged"] and all(c[k] <= v for k, v in MATCHED_REGION.items())]
         checks.append(check(f"{name}: no divergence at any servo rate up to the paper's wind and model error 1",
                             not bad, "; ".join(bad) or "none diverged", applies=not ctx.quick))
+    for name in (n for n in ROBUST_CONTROLLERS if n in parts):
+        ratios = [r for r in model_error_ratios(parts[name]["grid"]) if r["wind_frac"] <= MATCHED_REGION["wind_frac"]]
+        bad = [f"wind {r['wind_frac']:g}, {r['servo_rate_dps']:g} deg/s: "
+               + (f"{r['diverged']} of {r['runs']} diverged" if r["diverged"] else f"{r['ratio']:.1f}x") for r in ratios
+               if r["diverged"] or r["ratio"] is None or r["ratio"] > MODEL_ERROR_2_RATIO_MAX]
+        worst = max((r["ratio"] for r in ratios if r["ratio"] is not None), default=None)
+        checks.append(check(f"{name}: model error 2 within {MODEL_ERROR_2_RATIO_MAX:g}x model error 0's median TT-MAE "
+                            "at every wind up to the paper's (every servo rate where model error 0 flies)",
+                            not bad, "; ".join(bad) or ("" if worst is None else f"at most {worst:.1f}x"),
+                            applies=not ctx.quick and bool(ratios)))
     return {"controllers": parts, "seeds": seeds, "duration_s": first["duration_s"], "figure": fig.name,
             "checks": checks}
 
