@@ -4,6 +4,7 @@ import math
 import numpy as np
 import pytest
 
+from tiltctl.control import smc
 from tiltctl.vehicle import model, sim, trajectory
 from tiltctl.vehicle.params import NOMINAL
 from tiltctl.vehicle.plant import Challenges
@@ -205,3 +206,22 @@ def test_non_finite_inlined_model_is_rejected():
     u, status, _ = SMC(source=_NanSymbolicSource()).command(np.zeros((1, 12)), np.zeros((1, 18)))
     assert status[0] == STATUS_REJECTED
     np.testing.assert_allclose(u[0, :4], NOMINAL.w_hover)
+
+
+@pytest.mark.parametrize("allocation", smc.ALLOCATIONS)
+def test_the_law_divides_once_per_reciprocal(allocation):
+    """A division costs 14 cycles on the Cortex-M4 and a multiplication 1 (issue 29): the law divides
+    once per row norm (6), once per Cholesky diagonal of the 6 x 6 solve (6) and of the "ls" fit's
+    4 x 4 (4); every other use multiplies by the reciprocal. smc.reciprocal
+    is 1/x to the last bit, in float64 and float32."""
+    import casadi as ca
+    f = smc.law_function(smc.slew_reach(smc.SLEW_DPS, 1e-3), allocation)
+    divisions = sum(f.instruction_id(k) == ca.OP_DIV for k in range(f.n_instructions()))
+    assert divisions == 6 + 6 + (4 if allocation == "ls" else 0), divisions
+    rng = np.random.default_rng(3)
+    x = np.concatenate([rng.uniform(1e-15, 1.0, 10_000), 10.0 ** rng.uniform(-15, 30, 10_000)])
+    for dt in (np.float64, np.float32):
+        v = x.astype(dt)
+        assert np.array_equal(dt(0.5) * (dt(2.0) / v), dt(1.0) / v)
+    xs = ca.SX.sym("x")
+    assert float(ca.Function("r", [xs], [smc.reciprocal(xs)])(3.0)) == 1.0 / 3.0

@@ -139,23 +139,35 @@ class Gains:
         return np.concatenate([self.lam, self.K, self.sigma]).astype(float)
 
 
+def reciprocal(x):
+    """1/x as a value the law multiplies by. CasADi rewrites y * (1/x) into y / x, one division per
+    use: VDIV.F32 takes 14 cycles on the Cortex-M4 where VMUL.F32 takes 1 (issue 29: the exact SMC's
+    row scaling and two Cholesky solves made 89 divisions a step). 0.5 * (2 / x) is 1/x bit for bit
+    (scaling by 2 is exact short of overflow and subnormals, and the law's divisors are at least
+    1e-15), and CasADi keeps it as it is, so each reciprocal is one division and its uses multiply."""
+    return 0.5 * (2.0 / x)
+
+
 def cholesky_solve(m, b, n: int):
     """Solve m y = b for symmetric positive definite m (n x n) with an explicit Cholesky
-    factorisation; returns (y, smallest pivot before its square root)."""
+    factorisation; returns (y, smallest pivot before its square root). Each diagonal's reciprocal is
+    taken once (n divisions, not n (n + 3) / 2)."""
     L = [[None] * n for _ in range(n)]
+    inv = [None] * n
     pivots = []
     for j in range(n):
         d = m[j, j] - sum(L[j][k] ** 2 for k in range(j))
         pivots.append(d)
         L[j][j] = ca.sqrt(ca.fmax(d, 1e-30))
+        inv[j] = reciprocal(L[j][j])
         for i in range(j + 1, n):
-            L[i][j] = (m[i, j] - sum(L[i][k] * L[j][k] for k in range(j))) / L[j][j]
+            L[i][j] = (m[i, j] - sum(L[i][k] * L[j][k] for k in range(j))) * inv[j]
     z = [None] * n
     for i in range(n):                       # L z = b
-        z[i] = (b[i] - sum(L[i][k] * z[k] for k in range(i))) / L[i][i]
+        z[i] = (b[i] - sum(L[i][k] * z[k] for k in range(i))) * inv[i]
     y = [None] * n
     for i in reversed(range(n)):             # L^T y = z
-        y[i] = (z[i] - sum(L[k][i] * y[k] for k in range(i + 1, n))) / L[i][i]
+        y[i] = (z[i] - sum(L[k][i] * y[k] for k in range(i + 1, n))) * inv[i]
     pmin = pivots[0]
     for d in pivots[1:]:
         pmin = ca.fmin(pmin, d)
@@ -193,7 +205,7 @@ def law_expr(xbar, xbar_dot, ref, a, g_mat, gains, w_max, beta_hat=None, reach=N
     s = (xbar_dot - xd_dot) + lam * (xbar - xd)
     w_des = xd_ddot + lam * (xd_dot - xbar_dot) - a - k_gain * ca.tanh(sig * s)
     # Row equilibration, then the minimum-norm solution v = Gs^T (Gs Gs^T)^-1 ws.
-    row_scale = ca.vertcat(*[1.0 / ca.sqrt(ca.fmax(ca.sumsqr(g_mat[i, :]), 1e-30)) for i in range(6)])
+    row_scale = ca.vertcat(*[reciprocal(ca.sqrt(ca.fmax(ca.sumsqr(g_mat[i, :]), 1e-30))) for i in range(6)])
     gs = ca.diag(row_scale) @ g_mat
     ws = row_scale * w_des
     y, pivot = cholesky_solve(gs @ gs.T, ws, 6)
