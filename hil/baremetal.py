@@ -22,10 +22,10 @@ from pathlib import Path
 from hil.boards import BOARDS
 from hil.build import BuildError
 from hil.errors import TargetError, tail
+from hil.transports import QEMU_ICOUNT as ICOUNT  # the lockstep runs' setting
 from tiltctl.common.paths import FIRMWARE, build_path
 
 QEMU = "qemu-system-arm"
-ICOUNT = "shift=7,align=off,sleep=off"
 
 
 def _board(board: str):

@@ -61,12 +61,12 @@ import numpy as np
 
 from hil.cycles import TIMINGS, CycleModel  # noqa: F401 - TIMINGS re-exported for the callers
 from hil.source_parts import ProfileError, law_statement_parts, net_line_parts  # noqa: F401 - ProfileError: the callers'
+from hil.transports import QEMU_ICOUNT  # the measured runs' setting
 
 HERE = Path(__file__).resolve().parent
 ADDR2LINE = "arm-none-eabi-addr2line"
 OBJCOPY = "arm-none-eabi-objcopy"
 NM = "arm-none-eabi-nm"
-QEMU_ICOUNT = "shift=7,align=off,sleep=off"   # the same as hil/targets.py (the measured runs)
 
 STEP_PARTS_ORDER = ("dense", "activations", "other")
 FIXED_PARTS = ("model (a, G)", "model glue", "smc law", "cholesky solve", "trajectory", "controller glue",

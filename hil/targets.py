@@ -52,10 +52,10 @@ from hil.compare import compare_runs, envelope_counts
 from hil.errors import TargetError, tail
 from hil.lockstep import Link, LockstepResult, StepOut, run_lockstep
 from hil.sil import SilController, run_sil
-from hil.transports import PtyTransport, QemuSemihostTransport, QemuTransport, SerialTransport, SocketTransport
+from hil.transports import (QEMU_ICOUNT, QEMU_RT_ICOUNT, PtyTransport, QemuSemihostTransport,  # noqa: F401 - the
+                            QemuTransport, SerialTransport, SocketTransport)                  # icounts re-exported
 
-QEMU_ICOUNT = "shift=7,align=off,sleep=off"
-QEMU_RT_ICOUNT = "shift=7,align=off,sleep=on"
+
 FAULT_STEP_TIMEOUT_S = 0.1     # the step timeout under fault injection (the module docstring says why)
 TARGETS = ("sil", "host", *BOARDS, "serial")
 

@@ -285,6 +285,11 @@ class SocketTransport(Transport):
 
 
 QEMU = "qemu-system-arm"
+# -icount: one guest instruction is 2^7 ns of virtual time, no alignment to the host clock; sleep=off
+# (lockstep: the guest's idle time costs nothing, its clock stands still while it waits) or sleep=on
+# (the real-time mode: the guest's clock follows the wall clock). Every QEMU run of the project uses one.
+QEMU_ICOUNT = "shift=7,align=off,sleep=off"
+QEMU_RT_ICOUNT = "shift=7,align=off,sleep=on"
 
 
 class QemuTransport(Transport):
@@ -303,7 +308,7 @@ class QemuTransport(Transport):
 
     name = "qemu"
 
-    def __init__(self, elf: Path, icount: str | None = "shift=7,align=off,sleep=off",
+    def __init__(self, elf: Path, icount: str | None = QEMU_ICOUNT,
                  machine: str = "mps2-an386", cpu: str = "cortex-m4", log_path: Path | None = None,
                  connect_timeout: float = 10.0, extra: list[str] | None = None,
                  spin_s: float = 0.02) -> None:
@@ -422,7 +427,7 @@ class QemuSemihostTransport(Transport):
     name = "qemu"
     IN, OUT = "tilt-link.in", "tilt-link.out"
 
-    def __init__(self, elf: Path, icount: str | None = "shift=7,align=off,sleep=off",
+    def __init__(self, elf: Path, icount: str | None = QEMU_ICOUNT,
                  machine: str = "mps2-an386", cpu: str = "cortex-m4", log_path: Path | None = None,
                  extra: list[str] | None = None, spin_s: float = 0.02, write_timeout: float = 2.0) -> None:
         super().__init__()

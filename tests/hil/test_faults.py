@@ -19,7 +19,7 @@ from hil.lockstep import run_lockstep
 from hil.plant_link import PlantLink, traj_dict
 from hil.sil import SilController, run_sil
 from hil.targets import run_target
-from hil.transports import PtyTransport, QemuTransport
+from hil.transports import QEMU_RT_ICOUNT, PtyTransport, QemuTransport
 from hil_support import record_figure, require_tool
 
 DT = 1e-3
@@ -205,7 +205,7 @@ def test_qemu_failsafe_link_cut_real_controller(exact, tmp_path):
     require_tool("arm-none-eabi-gcc")
     require_tool("qemu-system-arm")
     elf = build_firmware("m4f-rt", exact)
-    _cut_run(lambda: QemuTransport(elf, icount="shift=7,align=off,sleep=on", log_path=tmp_path / "q.log"),
+    _cut_run(lambda: QemuTransport(elf, icount=QEMU_RT_ICOUNT, log_path=tmp_path / "q.log"),
              exact, 30, 15, 0.4)
 
 

@@ -14,10 +14,9 @@ from hil.build import build_firmware
 from hil.compare import compare_runs
 from hil.lockstep import run_lockstep
 from hil.tlog import read_tlog
-from hil.transports import QemuTransport
+from hil.transports import QEMU_ICOUNT as ICOUNT, QEMU_RT_ICOUNT, QemuTransport
 from hil_support import DT, FAKE, REPO, TRAJ, DummyPlant, record_figure, sil_reference
 
-ICOUNT = "shift=7,align=off,sleep=off"
 # Steps/s is printed, never asserted (it depends on the host's load): the benchmark
 # tiltctl/app/benchmarks/lockstep_speed.py measures it as a ratio against SIL.
 
@@ -116,7 +115,7 @@ def test_qemu_failsafe_when_input_stops(m4f_rt_elf, sil_ctl, qemu, tmp_path):
                 time.sleep(0.4)
             return super().__call__(k, out)
 
-    res, code, log = _run(m4f_rt_elf, n, tmp_path, "fs", icount="shift=7,align=off,sleep=on",
+    res, code, log = _run(m4f_rt_elf, n, tmp_path, "fs", icount=QEMU_RT_ICOUNT,
                           plant=StallingPlant(), timeout_ms=50)
     assert code == 0, log
     assert compare_runs(sil, res)["bit_exact"]

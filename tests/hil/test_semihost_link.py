@@ -14,10 +14,9 @@ from hil.build import build_firmware
 from hil.compare import compare_runs
 from hil.lockstep import run_lockstep
 from hil.targets import board_link
-from hil.transports import QemuSemihostTransport, QemuTransport
+from hil.transports import QEMU_ICOUNT as ICOUNT, QemuSemihostTransport, QemuTransport
 from hil_support import DT, TRAJ, DummyPlant, require_tool, sil_reference
 
-ICOUNT = "shift=7,align=off,sleep=off"
 
 
 def _elf(build: str, gen_dir):
