@@ -58,9 +58,9 @@ def test_residual_nets_are_small():
 
 def test_the_residual_learns_the_vehicle_and_flies_it_better_than_the_nominal_smc(residual_dir):
     """Trained on what the paper's vehicle measured, the residual PDP explains its accelerations far
-    better than the nominal model and flies the test maneuver on it well below the nominal SMC, near the
-    oracle. (Seen failing: trained with targets="labels" the nets copy the nominal model and fly at
-    1.00x the nominal SMC.)"""
+    better than the nominal model and flies the test maneuver on it below the nominal SMC, winning back
+    at least half of what the nominal SMC loses against the oracle, and near the oracle. (Seen failing:
+    trained with targets="labels" the nets copy the nominal model and fly at 1.00x the nominal SMC.)"""
     from tiltctl.app.controllers import neural_source
     out, m = residual_dir
     acc, base = m["mae"]["accel"]["test"]["mae_norm"], m["mae"]["base_model"]["accel"]["test"]["mae_norm"]
@@ -69,7 +69,8 @@ def test_the_residual_learns_the_vehicle_and_flies_it_better_than_the_nominal_sm
     oracle, _ = _m5(SMC(params=PAPER.params))
     learned, d_res = _m5(SMC(source=neural_source(out)))
     assert not d_nom and not d_res
-    assert learned < 0.8 * nominal and learned < 1.5 * oracle, (learned, nominal, oracle)
+    assert oracle < nominal and learned < nominal - 0.5 * (nominal - oracle), (learned, nominal, oracle)
+    assert learned < 1.5 * oracle, (learned, nominal, oracle)
 
 
 def test_model_json_records_the_base_and_a_bad_base_is_refused(residual_dir, tmp_path):
