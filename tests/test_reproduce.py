@@ -145,6 +145,10 @@ def test_the_issue_12_sections_and_the_schedule(quick_run):
     assert exact[MATCHED, "nominal"] == exact[OLD, "nominal"] != exact[NEW, "nominal"]
     assert exact[MATCHED, "challenged"] == exact[NEW, "challenged"]
     assert "**The law told its servo**" in (out / "report.md").read_text()
+    tm = env["test_maneuver_laws"]["flights"]
+    assert tm[f"{MATCHED}|nominal"]["tt_mae"] == tm[f"{OLD}|nominal"]["tt_mae"] != tm[f"{NEW}|nominal"]["tt_mae"]
+    assert tm[f"{MATCHED}|challenged"]["tt_mae"] == tm[f"{NEW}|challenged"]["tt_mae"]
+    assert tm[f"{MATCHED}|challenged"]["slew_dps"] > 0 == tm[f"{MATCHED}|nominal"]["slew_dps"]
     pts = results["samples"]["points"]
     assert [p["data_set"]["flights"] for p in pts] == sample_flights(True) == [3, 10]
     assert all(set(p["models"]) == {"MLP PDP", "LSTM PDP"} for p in pts)

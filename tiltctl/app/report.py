@@ -269,12 +269,17 @@ def _matched_md(d: dict) -> str:
     cell = {(r["group"], r["plant"]): r for r in d["table"] if r["controller"] == EXACT}
     plants = [p for p in ("nominal", "challenged") if (MATCHED_GROUP, p) in cell]
     laws = [(OLD, "paper's law (slew 0)"), (NEW, "default (ls, 150 deg/s)"), (MATCHED_GROUP, "told its servo")]
+    tm = d.get("test_maneuver_laws")
     rows = [[label] + [f"{cell[g, p]['median_tt_mae']:.4f} ({cell[g, p]['diverged']} / {cell[g, p]['n']} diverged)"
-                       if (g, p) in cell else "-" for p in plants] for g, label in laws]
+                       if (g, p) in cell else "-" for p in plants]
+            + ([f"{tm['flights'][f'{g}|{p}']['tt_mae']:.6f}" + (" (diverged)" if tm["flights"][f"{g}|{p}"]["diverged"] else "")
+                for p in plants] if tm else []) for g, label in laws]
+    head = ["exact SMC's law", *(f"{p}: median over {d['n']}" for p in plants),
+            *((f"{p}: test maneuver, {tm['duration_s']:g} s, seed 1" for p in plants) if tm else ())]
     return ("\n\n**The law told its servo** (group `told its servo`, `\"slew_dps\": \"matched\"`): the exact SMC's "
-            "median TT-MAE on the same flights under each law; told its servo, it flies the paper's law where "
-            "the servo is ideal and plans for the 150 deg/s servo where the plant has one.\n\n"
-            + table(["exact SMC's law", *plants], rows))
+            "TT-MAE on the same flights under each law (the random envelope trajectories' median, and the test "
+            "maneuver); told its servo, it flies the paper's law where the servo is ideal and plans for the "
+            "150 deg/s servo where the plant has one.\n\n" + table(head, rows))
 
 
 def _servo_match_md(sm: dict) -> str:

@@ -80,6 +80,25 @@ def part_envelope_eval(ctx: Context, which: str) -> dict:
     return {k: ev[k] for k in ("n", "duration_s", "results", "verdict", "groups")}
 
 
+def part_test_maneuver_laws(ctx: Context) -> dict:
+    """The exact SMC on the test maneuver (maneuver 5, the evaluation flights' duration) under the
+    paper's law, the default and the law told its servo, nominal and challenged (seed 1): issue 26
+    part 3's test-maneuver figures."""
+    from tiltctl.app import evaluate
+    from tiltctl.vehicle import sim, trajectory
+    from tiltctl.vehicle.plant import Challenges
+    laws = {OLD: evaluate.Group(OLD, slew_dps=0.0), NEW: evaluate.Group(NEW),
+            MATCHED: evaluate.Group(MATCHED, slew_dps=SLEW_MATCHED)}
+    out = {}
+    for plant in ("nominal", "challenged"):
+        ch = Challenges.parse(None, all_on=plant == "challenged")
+        for name, group in laws.items():
+            (r,), _ = sim.simulate(evaluate.make_controller(None, group, challenges=ch), [trajectory.maneuver(5)],
+                                   [1], ctx.duration, ch, log_every=10 ** 9)
+            out[f"{name}|{plant}"] = {"tt_mae": r.tt_mae, "diverged": r.diverged, "slew_dps": group.slew(ch)}
+    return {"duration_s": ctx.duration, "flights": out}
+
+
 def part_servo_match(ctx: Context) -> dict:
     """Issue 26's servo-match table (tiltctl.app.benchmarks.slew_study.servo_match): the default law at
     each assumed servo rate (and the paper's law) on plants whose only challenge is the servo's slew
@@ -116,6 +135,8 @@ def merge_envelope(ctx: Context, parts: dict) -> dict:
     data["checks"] = [check(f"exact SMC and envelope-trained PDPs: no divergence on {data['n']} random envelope "
                             "trajectories, nominal and challenged", not bad, ", ".join(bad) or "none diverged",
                             applies=not ctx.quick)]
+    if "test-maneuver-laws" in parts:
+        data["test_maneuver_laws"] = parts["test-maneuver-laws"]
     if "servo-match" in parts:
         from tiltctl.app.benchmarks.slew_study import servo_match_faults
         data["servo_match"] = parts["servo-match"]
@@ -295,6 +316,7 @@ def stages(quick: bool) -> list:
         *(Part(f"eval-{w}", part_envelope_eval, {"which": w},
                after=("envelope.train-mlp", "envelope.train-lstm"), est=60) for w in ("alt", "matched")),
         Part("servo-match", part_servo_match, est=30),
+        Part("test-maneuver-laws", part_test_maneuver_laws, est=15),
         Part("eval-old", part_envelope_eval, {"which": "old"},
              after=("envelope.train-mlp-old", "envelope.train-lstm-old", "flight_logs.tlog"), est=60),
     ), merge_envelope)
