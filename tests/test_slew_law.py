@@ -225,3 +225,20 @@ def test_servo_match_faults_only_a_law_no_faster_than_its_servo():
     assert servo_match_faults([row(150.0, 150.0, 1)]) == ["ls @ 150 deg/s on a 150 deg/s servo: 1 diverged"]
     assert servo_match_faults([row(None, 600.0, 2), row(300.0, 150.0, 1)]) == [
         "ls @ 600 deg/s on the ideal servo: 2 diverged", "ls @ 150 deg/s on a 300 deg/s servo: 1 diverged"]
+
+
+def test_the_paper_s_law_export_every_level_bit_exact(tmp_path_factory):
+    """The law told an ideal servo is the paper's (slew_dps 0: evaluate's "matched" on the plant
+    without challenges, issue 26): its export agrees bit for bit at every level too, and plans no
+    slew (its tilts jump further than the 150 deg/s servo could in one step)."""
+    require_tools()
+    path = tmp_path_factory.mktemp("paper_gains") / "paper.json"
+    path.write_text(gains_file.dumps(smc.Gains(), slew_dps=0.0))
+    from shared_gen import exported
+    gen = exported("exact-paper", None, exact=True, gains_file=gains_file.load(path))
+    assert json.loads((gen / "manifest.json").read_text())["slew_dps"] == 0
+    n_steps = 150
+    runs = fly_every_level(gen, n_steps)
+    assert_all_agree(runs, n_steps)
+    beta = runs["sil"]["result"].beta.astype(np.float64)
+    assert np.abs(np.diff(np.vstack([np.zeros((1, 4)), beta]), axis=0)).max() > 2 * REACH
