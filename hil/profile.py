@@ -182,14 +182,19 @@ def read_exec_log(path: Path) -> tuple[list[Block], list[tuple[int, int]]]:
 BOOT_ONLY = ("tilt_f405_clock_init", "wait_set")
 
 
+def elf_functions(elf: Path) -> list[tuple[int, int, str]]:
+    """(address, size, name) of every function symbol of ``elf``, by address."""
+    _require(NM)
+    out = subprocess.run([NM, "-n", "-S", "--defined-only", str(elf)], capture_output=True, text=True,
+                         check=True).stdout
+    return [(int(f[0], 16), int(f[1], 16), f[3]) for f in map(str.split, out.splitlines())
+            if len(f) == 4 and f[2] in "tTwW"]
+
+
 def _boot_filter(elf: Path) -> list[str]:
     """QEMU ``-dfilter`` arguments that log every address except the BOOT_ONLY functions of ``elf``
     (none: no arguments)."""
-    _require(NM)
-    out = subprocess.run([NM, "-S", "--defined-only", str(elf)], capture_output=True, text=True,
-                         check=True).stdout
-    skip = sorted((int(f[0], 16), int(f[0], 16) + int(f[1], 16)) for f in map(str.split, out.splitlines())
-                  if len(f) == 4 and f[2] in "tT" and f[3] in BOOT_ONLY)
+    skip = [(a, a + size) for a, size, name in elf_functions(elf) if name in BOOT_ONLY]
     if not skip:
         return []
     ranges, lo = [], 0
@@ -253,16 +258,9 @@ class CodeMap:
     instructions count for its caller's part)."""
 
     def __init__(self, twin: Path, elf: Path):
-        _require(NM)
         _require(ADDR2LINE)
         self.twin = Path(twin)
-        out = subprocess.run([NM, "-n", "-S", "--defined-only", str(elf)], capture_output=True, text=True,
-                             check=True).stdout
-        self.funcs: list[tuple[int, int, str]] = []
-        for line in out.splitlines():
-            f = line.split()
-            if len(f) == 4 and f[2] in "tTwW":
-                self.funcs.append((int(f[0], 16), int(f[1], 16), f[3]))
+        self.funcs: list[tuple[int, int, str]] = elf_functions(elf)
         self._starts = np.array([a for a, _, _ in self.funcs], dtype=np.int64)
         self._net_lines: dict[str, dict[int, str]] = {}
         self._law_lines: dict[str, dict[int, str]] = {}

@@ -217,7 +217,6 @@ def render_learned_plant(d: dict) -> tuple[str, str]:
 
 
 ALT_GROUP = "clip law"      # reproduce_beyond.ALT
-MATCHED_GROUP = "told its servo"     # reproduce_beyond.MATCHED
 _ALLOCATION_NAMES = {"clip": "issue 12's: each rotor's force clipped to its reachable tilt",
                      "ls": "issue 26's: the four rotor forces fitted to the wrench along the reachable tilts"}
 
@@ -254,7 +253,7 @@ def render_envelope(d: dict) -> tuple[str, str]:
           + (f"\n\n**Last round's law** (group `{ALT_GROUP}`): the exact SMC and the envelope PDPs under issue 12's "
              "\"clip\" allocation, beside the paper's law (the old defaults' exact SMC) and issue 26's \"ls\" (the new "
              "defaults'); the side-by-side table's columns." if ALT_GROUP in d.get("groups", {}) else "")
-          + (_matched_md(d) if MATCHED_GROUP in d.get("groups", {}) else "")
+          + _matched_md(d)
           + "\n\nA learned controller of the new defaults that diverges where the exact SMC flies through: "
           + ("; ".join(d["verdict"]["failed"]) or "none") + "."
           + (_servo_match_md(d["servo_match"]) if "servo_match" in d else ""))
@@ -263,9 +262,11 @@ def render_envelope(d: dict) -> tuple[str, str]:
 
 def _matched_md(d: dict) -> str:
     """The law told its servo against the paper's law and the default on the same flights (issue 26
-    part 3): median TT-MAE and divergences of each exact SMC, per plant."""
+    part 3): median TT-MAE and divergences of each exact SMC, per plant ("" without that group)."""
     from tiltctl.app.evaluate import EXACT
-    from tiltctl.app.reproduce_beyond import NEW, OLD
+    from tiltctl.app.reproduce_beyond import MATCHED as MATCHED_GROUP, NEW, OLD
+    if MATCHED_GROUP not in d.get("groups", {}):
+        return ""
     cell = {(r["group"], r["plant"]): r for r in d["table"] if r["controller"] == EXACT}
     plants = [p for p in ("nominal", "challenged") if (MATCHED_GROUP, p) in cell]
     laws = [(OLD, "paper's law (slew 0)"), (NEW, "default (ls, 150 deg/s)"), (MATCHED_GROUP, "told its servo")]

@@ -53,14 +53,20 @@ def part_envelope_train(ctx: Context, arch: str, data: str = "data-envelope", mo
             "mae_test": {w: m["mae"][w]["test"]["mae"] for w in ("a", "G")}}
 
 
+def _law_group(name: str, dirs: tuple = ()):
+    """The evaluate group of one of the laws flown here, by its name: the old defaults (the paper's law,
+    not judged), the other allocation (ALT), the law told its servo (MATCHED), else the default."""
+    from tiltctl.app import evaluate
+    law = {OLD: {"slew_dps": 0.0, "judged": False}, ALT: {"allocation": ALT_ALLOCATION},
+           MATCHED: {"slew_dps": SLEW_MATCHED}}.get(name, {})
+    return evaluate.Group(name, dirs, **law)
+
+
 def _eval_config(ctx: Context, models: dict, n: int | None = None, duration: float | None = None,
                  group: str | None = None):
     from tiltctl.app import evaluate
     dirs = tuple((name, ctx.out / "models" / d) for name, d in models.items())
-    groups = (() if group is None else
-              (evaluate.Group(group, dirs, slew_dps=0.0, judged=False) if group == OLD else
-               evaluate.Group(group, dirs, allocation=ALT_ALLOCATION) if group == ALT else
-               evaluate.Group(group, dirs, slew_dps=SLEW_MATCHED) if group == MATCHED else evaluate.Group(group, dirs),))
+    groups = () if group is None else (_law_group(group, dirs),)
     return evaluate.Config(models=() if groups else dirs, groups=groups,
                            n=n or (4 if ctx.quick else 12), duration=duration or (2.0 if ctx.quick else 20.0))
 
@@ -87,8 +93,7 @@ def part_test_maneuver_laws(ctx: Context) -> dict:
     from tiltctl.app import evaluate
     from tiltctl.vehicle import sim, trajectory
     from tiltctl.vehicle.plant import Challenges
-    laws = {OLD: evaluate.Group(OLD, slew_dps=0.0), NEW: evaluate.Group(NEW),
-            MATCHED: evaluate.Group(MATCHED, slew_dps=SLEW_MATCHED)}
+    laws = {name: _law_group(name) for name in (OLD, NEW, MATCHED)}
     out = {}
     for plant in ("nominal", "challenged"):
         ch = Challenges.parse(None, all_on=plant == "challenged")
